@@ -234,7 +234,8 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     batch = {key: v.to(device) for key, v in batch.items()}
     rates = {}
     for name, model, loss_fn in (("dt", dt, offline.dt_loss), ("rtgp", rtgp, offline.rtgp_loss)):
-        opt, sched = offline.make_optimizer(model, off_cfg)
+        opt, sched = offline.make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
+                                            off_cfg.warmup_updates)
         model.train()
 
         def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched):

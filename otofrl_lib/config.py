@@ -224,3 +224,39 @@ class OfflineConfig:
 
 def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:
     return from_dict(OfflineConfig, {**(values or {}), **overrides}, "offline")
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """Online fine-tuning (Algorithm 1, the online loop) of OTOFRL and of the ODT baseline.
+
+    The paper gives the replay size (10^5) and leaves the rest open; every choice below is a
+    parameter, and README "Interpretation of the paper" says why each default was picked.
+    """
+
+    transitions: int = positive("online budget in environment transitions; 5e4 fits the paper's eta values (README)", 50_000)
+    episodes_per_iteration: int = positive("episodes rolled out in parallel per iteration (the paper: 1)", 8)
+    first_scenario: int = non_negative("first training-split scenario index played online (the dataset uses 0..n-1)", 100_000)
+    replay_capacity: int = positive("D_o capacity in transitions, FIFO by whole episodes (paper: 10^5)", 100_000)
+    online_fraction: float = _field(0.5, "share of each mini-batch drawn from D_o once it holds data; the rest from D_p",
+                                    lambda v: 0 <= v <= 1, "[0, 1]")
+    priority_return: float = non_negative("priority weight of a successful episode's normalised return", 1.0)
+    priority_risk: float = non_negative("priority weight of the share of steps with d_min < discomfort_dist or collision", 1.0)
+    priority_error: float = non_negative("priority weight of the RTGP's relative |R̂ - G| (uncertain, novel)", 1.0)
+    batch_size: int = positive("windows per update (paper: 256)", 256)
+    dt_updates_per_iteration: int = positive("DT updates per iteration: the slow timescale", 2)
+    rtgp_updates_per_iteration: int = positive("RTGP updates per iteration: the fast timescale", 4)
+    dt_learning_rate: float = positive("LAMB step size of the DT online (slow)", 1e-4)
+    rtgp_learning_rate: float = positive("LAMB step size of the RTGP online (fast)", 5e-4)
+    use_rtgp: bool = plain("return tokens from the RTGP while acting; False: the DT's fixed target (ablation)", True)
+    odt_online_target_scale: float = positive("ODT explores with this multiple of its evaluation target (online-dt: 2)", 2.0)
+    odt_init_temperature: float = positive("ODT's initial entropy temperature (online-dt: 0.1)", 0.1)
+    odt_temperature_learning_rate: float = positive("Adam step size of ODT's log-temperature (online-dt: 1e-4)", 1e-4)
+    eval_every: int = positive("iterations between validation rollouts (learning curves)", 20)
+    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    seed: int = non_negative("seed of sampling, exploration and dropout", 0)
+    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
+
+
+def online_config(values: dict | None = None, **overrides) -> OnlineConfig:
+    return from_dict(OnlineConfig, {**(values or {}), **overrides}, "online")

@@ -8,6 +8,9 @@ Return token R̂_t:
 - fixed target (the "DT" baseline, Chen et al.): R̂_0 = target, then the discounted
   return-to-go recursion R̂_{t+1} = (R̂_t - r_t) / gamma;
 - RTGP (OTOFRL, paper eq. 14): R̂_t predicted from the history s_<=t, a_<t, r_<t.
+
+Actions are the model's deterministic output, or, given a ``generator``, draws from a
+stochastic model's ``sample_action`` (ODT's exploration, Zheng et al.).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ class DecisionTransformerPolicy(Policy):
         gamma: float,
         target_return: float | None = None,
         rtg_predictor: torch.nn.Module | None = None,
+        generator: torch.Generator | None = None,
         name: str = "DT",
     ):
         if (target_return is None) == (rtg_predictor is None):
@@ -36,7 +40,7 @@ class DecisionTransformerPolicy(Policy):
             self.rtgp.eval()
         self.context = model.cfg.context
         self.max_steps, self.gamma, self.target = max_steps, gamma, target_return
-        self.name = name
+        self.generator, self.name = generator, name
         self.device = next(model.parameters()).device
         self._n = 0
 
@@ -95,7 +99,11 @@ class DecisionTransformerPolicy(Policy):
             reward = self.rewards[rows, np.maximum(self.t - 1, 0)]
             self.rtg[rows, self.t] = np.where(first, self.target, (previous - reward) / self.gamma)
         w = self._window({"states": self.states, "actions": self.actions, "returns_to_go": self.rtg})
-        action = self.model.act(w["states"], w["actions"], w["returns_to_go"], w["timesteps"], w["mask"])
+        inputs = (w["states"], w["actions"], w["returns_to_go"], w["timesteps"], w["mask"])
+        if self.generator is None:
+            action = self.model.act(*inputs)
+        else:
+            action = self.model.sample_action(*inputs, generator=self.generator)
         action = action.float().cpu().numpy()
         self.actions[rows, self.t] = action
         return action

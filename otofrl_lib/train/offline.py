@@ -53,14 +53,15 @@ def build_models(cfg: OfflineConfig, sim: SimConfig) -> tuple[DecisionTransforme
     return dt, rtgp
 
 
-def make_optimizer(model: torch.nn.Module, cfg: OfflineConfig):
-    opt = torch_optimizer.Lamb(model.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
-    warmup = max(cfg.warmup_updates, 1)
+def make_optimizer(parameters, learning_rate: float, weight_decay: float, warmup_updates: int):
+    """LAMB with a linear warm-up over ``warmup_updates`` (0: constant step size)."""
+    opt = torch_optimizer.Lamb(parameters, lr=learning_rate, weight_decay=weight_decay)
+    warmup = max(warmup_updates, 1)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: min(1.0, (step + 1) / warmup))
     return opt, sched
 
 
-def _to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+def to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
     return {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
 
 
@@ -120,7 +121,7 @@ def holdout_errors(rtgp: RTGP, train: TrajectoryWindows, held: TrajectoryWindows
     errors, targets = [], []
     for start in range(0, held.n_transitions, batch):
         sl = slice(start, start + batch)
-        b = _to_tensors(held.windows_at(held.episode_of[sl], held.step_of[sl]), device)
+        b = to_tensors(held.windows_at(held.episode_of[sl], held.step_of[sl]), device)
         pred = rtgp.predict(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"])
         target = b["returns_to_go"][:, -1]
         errors.append((pred - target).pow(2).cpu().numpy())
@@ -130,7 +131,7 @@ def holdout_errors(rtgp: RTGP, train: TrajectoryWindows, held: TrajectoryWindows
     return {"rtgp_mse": float(err.mean()), "constant_mse": float(np.mean((tgt - constant) ** 2))}
 
 
-def _save(path: Path, state: dict) -> None:
+def save_atomic(path: Path, state: dict) -> None:
     """torch.save through a temporary file and a rename: a crash never leaves half a checkpoint."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -190,8 +191,8 @@ def pretrain(
         torch.manual_seed(cfg.seed)
         dt, rtgp = build_models(cfg, sim)
         dt.to(device), rtgp.to(device)
-        dt_opt, dt_sched = make_optimizer(dt, cfg)
-        rtgp_opt, rtgp_sched = make_optimizer(rtgp, cfg)
+        dt_opt, dt_sched = make_optimizer(dt.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates)
+        rtgp_opt, rtgp_sched = make_optimizer(rtgp.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates)
         rng = np.random.default_rng(cfg.seed)
         run = OfflineRun(dt, rtgp, target_return(windows, cfg.target_return_quantile), windows.n_transitions,
                          {"update": [], "dt_loss": [], "rtgp_loss": [], "val_update": [], "val_success": [],
@@ -206,7 +207,7 @@ def pretrain(
             run.history, run.update = state["history"], state["update"]
 
         def checkpoint():
-            _save(path, {"dt": dt.state_dict(), "rtgp": rtgp.state_dict(), "dt_opt": dt_opt.state_dict(),
+            save_atomic(path, {"dt": dt.state_dict(), "rtgp": rtgp.state_dict(), "dt_opt": dt_opt.state_dict(),
                          "rtgp_opt": rtgp_opt.state_dict(), "dt_sched": dt_sched.state_dict(),
                          "rtgp_sched": rtgp_sched.state_dict(), "numpy_rng": rng.bit_generator.state,
                          "torch_rng": torch.get_rng_state(), "history": run.history, "update": run.update,
@@ -217,7 +218,7 @@ def pretrain(
         bar = tqdm(total=end, initial=run.update, desc="offline pre-training", disable=not progress, leave=False)
         while run.update < end:
             dt.train(), rtgp.train()
-            batch = _to_tensors(windows.sample(cfg.batch_size, rng), device)
+            batch = to_tensors(windows.sample(cfg.batch_size, rng), device)
             dt_value = apply_update(dt, dt_opt, dt_sched, dt_loss(dt, batch), cfg.grad_clip)
             rtgp_value = apply_update(rtgp, rtgp_opt, rtgp_sched, rtgp_loss(rtgp, batch), cfg.grad_clip)
             run.update += 1
@@ -238,3 +239,22 @@ def pretrain(
         bar.close()
     dt.eval(), rtgp.eval()
     return run
+
+
+def load_pretrained(run_dir: str | Path, cfg: OfflineConfig, sim: SimConfig) -> tuple[DecisionTransformer, RTGP, float]:
+    """The DT, the RTGP and the DT's fixed target from a finished pre-training run (stage 02).
+
+    Fails with the path if the checkpoint is missing, foreign (another configuration) or
+    from a run that stopped before ``cfg.updates`` updates.
+    """
+    path = Path(run_dir) / CHECKPOINT
+    if not path.is_file():
+        raise CheckpointError(f"no offline checkpoint at {path}: run the offline stage (notebook 02) first")
+    device = resolve_device(cfg.device)
+    state = load_checkpoint(path, cfg, sim, device)
+    if state["update"] != cfg.updates:
+        raise CheckpointError(f"{path} holds {state['update']} of offline.updates = {cfg.updates} updates: "
+                              "pre-training did not finish; rerun the offline stage to resume it")  # fmt: skip
+    dt, rtgp = build_models(cfg, sim)
+    dt.load_state_dict(state["dt"]), rtgp.load_state_dict(state["rtgp"])
+    return dt.to(device).eval(), rtgp.to(device).eval(), float(state["target_return"])

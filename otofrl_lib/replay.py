@@ -1,0 +1,179 @@
+"""The hybrid offline-online replay D_h and its priority sampling (paper, "hybrid offline-online
+sampling mechanism", Remark 1 and Algorithm 1).
+
+D_h blends the offline dataset D_p with the online buffer D_o. The paper names the rule's
+ingredients but not its form; ours, each part a parameter of ``OnlineConfig``:
+
+- **Blend**: once D_o holds an episode, ``online_fraction`` of every mini-batch comes from
+  D_o and the rest from D_p (a fixed share, so the newest experience is neither drowned by
+  the 3.5 * 10^5 offline transitions nor allowed to crowd them out).
+- **D_o**: whole episodes, oldest evicted first once they exceed ``capacity`` transitions
+  (the paper's replay size 10^5).
+- **Priority**: within each source an episode is drawn with probability proportional to
+  ``length * priority`` and then one of its steps uniformly, so equal priorities give
+  uniform sampling over transitions. The priority of episode i is
+
+      p_i = 1 + w_return * success_i * G_0,i / max_j G_0,j     (successful, high-return first)
+              + w_risk   * risk_i                              (high-risk interactions)
+              + w_error  * e_i / mean_j e_j                    (uncertain or novel)
+
+  with G_0 the discounted return, risk the share of its steps whose reward of eq. (5) is
+  negative (d_min < discomfort_dist, or the collision), and e_i the RTGP's absolute error
+  |R̂ - G| at the latest replay of one of its steps; an episode never replayed yet holds
+  the largest error seen (PER's rule for new experience: novel counts as uncertain). The
+  means and maxima run over the episode's own source.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from otofrl_lib.data import minari_store
+from otofrl_lib.data.windows import TrajectoryWindows
+
+OFFLINE, ONLINE = 0, 1
+
+
+@dataclass(frozen=True)
+class PriorityWeights:
+    """The w of the priority p_i; all zero gives uniform sampling over transitions."""
+
+    return_: float = 1.0
+    risk: float = 1.0
+    error: float = 1.0
+
+    def __post_init__(self):
+        for name in ("return_", "risk", "error"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"PriorityWeights.{name} = {getattr(self, name)!r}: must be >= 0")
+
+
+class EpisodeSource:
+    """One part of D_h: episodes as K-step windows, with the per-episode terms of the priority."""
+
+    def __init__(self, windows: TrajectoryWindows, errors: np.ndarray):
+        self.windows = windows
+        rewards, mask, lengths = windows.rewards, windows.mask, windows.lengths
+        last = lengths - 1
+        rows = np.arange(len(lengths))
+        self.returns = windows.returns_to_go[:, 0].astype(np.float64)  # G_0 [E]
+        self.success = (rewards[rows, last] > 0) & (last >= 0)  # [E]; only reaching the goal pays > 0
+        self.risk = np.count_nonzero((rewards < 0) & mask, axis=1) / np.maximum(lengths, 1)  # [E]
+        self.errors = errors.astype(np.float64)  # [E], RTGP |R̂ - G| at the latest replay
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.returns)
+
+    def priorities(self, w: PriorityWeights) -> np.ndarray:  # [E]
+        best = max(self.returns.max(initial=0.0), 1e-12)
+        mean_error = max(self.errors.mean(), 1e-12)
+        return (1.0 + w.return_ * self.success * np.clip(self.returns, 0.0, None) / best
+                + w.risk * self.risk + w.error * self.errors / mean_error)  # fmt: skip
+
+    def probabilities(self, w: PriorityWeights) -> np.ndarray:  # [E], sums to 1
+        weight = self.windows.lengths * self.priorities(w)
+        return weight / weight.sum()
+
+
+def _windows(episodes: list[dict], context: int, gamma: float, horizon: int) -> TrajectoryWindows:
+    return TrajectoryWindows(minari_store.pad_episodes(episodes, max_len=horizon), context, gamma)
+
+
+class OnlineBuffer:
+    """D_o: the newest online episodes, FIFO by whole episodes beyond ``capacity`` transitions.
+
+    Returns-to-go are recomputed from the rewards actually obtained whenever the windows
+    are rebuilt: the hindsight relabelling of ODT and of Algorithm 1's "Monte Carlo return".
+    """
+
+    def __init__(self, capacity: int, context: int, gamma: float, horizon: int):
+        if capacity < 1:
+            raise ValueError(f"replay capacity = {capacity}: must be >= 1 transition")
+        self.capacity, self.context, self.gamma, self.horizon = capacity, context, gamma, horizon
+        self.episodes: deque[dict] = deque()
+        self.errors: deque[float] = deque()
+        self.n_transitions = 0
+        self.source: EpisodeSource | None = None
+
+    def add(self, episodes: list[dict], errors: np.ndarray) -> None:
+        """Append episodes (with their initial errors), evict the oldest, rebuild the windows."""
+        for ep, err in zip(episodes, errors, strict=True):
+            if len(ep["actions"]) > self.capacity:
+                raise ValueError(f"an episode of {len(ep['actions'])} steps exceeds the capacity {self.capacity}")
+            self.episodes.append(ep)
+            self.errors.append(float(err))
+            self.n_transitions += len(ep["actions"])
+        while self.n_transitions > self.capacity:
+            self.n_transitions -= len(self.episodes.popleft()["actions"])
+            self.errors.popleft()
+        self.source = EpisodeSource(_windows(list(self.episodes), self.context, self.gamma, self.horizon),
+                                    np.array(self.errors))  # fmt: skip
+
+    def store_errors(self) -> None:
+        """Write the source's refreshed errors back, so they survive the next rebuild."""
+        if self.source is not None:
+            self.errors = deque(self.source.errors.tolist())
+
+
+@dataclass
+class Picks:
+    """Where the windows of a mini-batch came from: source (OFFLINE/ONLINE) and episode, [B] each."""
+
+    source: np.ndarray
+    episode: np.ndarray
+
+
+class HybridReplay:
+    """D_h = D_p blended with D_o, sampled by priority (module docstring)."""
+
+    def __init__(self, offline: EpisodeSource | None, online: OnlineBuffer, online_fraction: float,
+                 weights: PriorityWeights):  # fmt: skip
+        if not 0.0 <= online_fraction <= 1.0:
+            raise ValueError(f"online_fraction = {online_fraction!r}: must be in [0, 1]")
+        if offline is None and online_fraction < 1.0:
+            raise ValueError("without an offline part every sample must come from D_o: online_fraction = 1")
+        self.offline, self.online = offline, online
+        self.online_fraction, self.weights = online_fraction, weights
+
+    def split(self, batch_size: int) -> tuple[int, int]:
+        """(offline, online) windows in a mini-batch of ``batch_size``."""
+        if self.online.source is None:
+            if self.offline is None:
+                raise ValueError("the replay is empty: no offline part and no online episode yet")
+            return batch_size, 0
+        n_online = batch_size if self.offline is None else int(round(self.online_fraction * batch_size))
+        return batch_size - n_online, n_online
+
+    def _sources(self) -> tuple[EpisodeSource | None, EpisodeSource | None]:
+        return self.offline, self.online.source
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> tuple[dict[str, np.ndarray], Picks]:
+        """``batch_size`` windows [B, K, ...] ending at prioritised transitions, offline ones first."""
+        parts, sources, episodes = [], [], []
+        for tag, (source, n) in enumerate(zip(self._sources(), self.split(batch_size))):
+            if n == 0:
+                continue
+            episode = rng.choice(source.n_episodes, size=n, p=source.probabilities(self.weights))
+            end = (rng.random(n) * source.windows.lengths[episode]).astype(np.int64)  # uniform step
+            parts.append(source.windows.windows_at(episode, end))
+            sources.append(np.full(n, tag))
+            episodes.append(episode)
+        batch = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        return batch, Picks(np.concatenate(sources), np.concatenate(episodes))
+
+    def update_errors(self, picks: Picks, errors: np.ndarray) -> None:
+        """Store the RTGP's latest |R̂ - G| [B] on the episodes the windows came from."""
+        for tag, source in enumerate(self._sources()):
+            rows = picks.source == tag
+            if source is not None and rows.any():
+                source.errors[picks.episode[rows]] = errors[rows]
+        self.online.store_errors()
+
+    def largest_error(self) -> float:
+        """The error new episodes start with (novel = uncertain); 1 before any is known."""
+        known = [s.errors.max() for s in self._sources() if s is not None and s.n_episodes]
+        return float(max(known)) if known else 1.0

@@ -1,0 +1,201 @@
+"""Online fine-tuning: Algorithm 1's online loop for OTOFRL, and the loop ODT shares with it.
+
+Each iteration plays ``episodes_per_iteration`` new training scenarios with the learner's
+exploration policy (batched; the paper plays one episode at a time), adds the episodes to
+the online buffer D_o, and lets the learner update from the replay. The budget is counted
+in environment transitions, so eta = r / U (eq. 17) is computed from what was consumed.
+Validation rollouts every ``eval_every`` iterations give the learning curves.
+
+OTOFRL's learner (``OtofrlLearner``):
+- acts with the DT, the RTGP's R̂_t as return token at every step (``use_rtgp``; False is the
+  fixed-target ablation);
+- fast timescale: ``rtgp_updates_per_iteration`` RTGP updates with step size
+  ``rtgp_learning_rate``, each on individual transitions of D_h (eq. 15's error at the last
+  step of each window only: the window is the RTGP's input, the transition its target);
+  their errors refresh the priorities;
+- slow timescale: ``dt_updates_per_iteration`` DT updates with ``dt_learning_rate`` on
+  K-step trajectory segments of D_h (eq. 16 over every real step), return tokens the
+  Monte Carlo returns G_t of the stored rewards (Algorithm 1: "Compute Monte Carlo return
+  G_t, update theta").
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from otofrl_lib.config import EvalConfig, OfflineConfig, OnlineConfig, SimConfig
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.models.dt import DecisionTransformer
+from otofrl_lib.models.rtgp import RTGP
+from otofrl_lib.policies.base import Policy
+from otofrl_lib.policies.sequence import DecisionTransformerPolicy
+from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
+from otofrl_lib.rollout import rollout
+from otofrl_lib.sim import scenarios
+from otofrl_lib.train.offline import apply_update, dt_loss, make_optimizer, save_atomic, to_tensors
+
+
+class Learner(ABC):
+    """What the online loop needs from a method: its two policies and one iteration of updates."""
+
+    name: str
+
+    @abstractmethod
+    def explorer(self) -> Policy:
+        """The policy that collects online episodes."""
+
+    @abstractmethod
+    def evaluator(self) -> Policy:
+        """The policy that is validated and tested."""
+
+    @abstractmethod
+    def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
+        """The updates of one iteration; returns the mean of each loss."""
+
+    @abstractmethod
+    def state_dict(self) -> dict:
+        """Everything needed to rebuild the fine-tuned policy."""
+
+
+def priority_weights(cfg: OnlineConfig) -> PriorityWeights:
+    return PriorityWeights(cfg.priority_return, cfg.priority_risk, cfg.priority_error)
+
+
+def hybrid_replay(offline: EpisodeSource, cfg: OnlineConfig, context: int, gamma: float, horizon: int) -> HybridReplay:
+    """OTOFRL's D_h: the offline source beside an empty D_o of ``replay_capacity`` transitions."""
+    online = OnlineBuffer(cfg.replay_capacity, context, gamma, horizon)
+    return HybridReplay(offline, online, cfg.online_fraction, priority_weights(cfg))
+
+
+class OtofrlLearner(Learner):
+    """The pre-trained DT and RTGP, fine-tuned on two timescales (module docstring)."""
+
+    def __init__(self, dt: DecisionTransformer, rtgp: RTGP, cfg: OnlineConfig, offline: OfflineConfig,
+                 *, target_return: float, max_steps: int, name: str = "OTOFRL"):  # fmt: skip
+        self.dt, self.rtgp, self.cfg, self.name = dt, rtgp, cfg, name
+        self.gamma, self.clip, self.target_return, self.max_steps = offline.gamma, offline.grad_clip, target_return, max_steps
+        # No warm-up online: the models arrive trained, at the step sizes of their timescales.
+        self.dt_opt, self.dt_sched = make_optimizer(dt.parameters(), cfg.dt_learning_rate, offline.weight_decay, 0)
+        self.rtgp_opt, self.rtgp_sched = make_optimizer(rtgp.parameters(), cfg.rtgp_learning_rate,
+                                                        offline.weight_decay, 0)  # fmt: skip
+
+    def _policy(self) -> DecisionTransformerPolicy:
+        if self.cfg.use_rtgp:
+            return DecisionTransformerPolicy(self.dt, max_steps=self.max_steps, gamma=self.gamma,
+                                             rtg_predictor=self.rtgp, name=self.name)  # fmt: skip
+        return DecisionTransformerPolicy(self.dt, max_steps=self.max_steps, gamma=self.gamma,
+                                         target_return=self.target_return, name=self.name)  # fmt: skip
+
+    def explorer(self) -> Policy:
+        return self._policy()
+
+    def evaluator(self) -> Policy:
+        return self._policy()
+
+    def rtgp_update(self, replay: HybridReplay, rng: np.random.Generator) -> float:
+        """One fast-timescale step on individual transitions; refreshes their priorities."""
+        windows, picks = replay.sample(self.cfg.batch_size, rng)
+        b = to_tensors(windows, next(self.rtgp.parameters()).device)
+        self.rtgp.train()
+        pred = self.rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"])[:, -1]  # [B]
+        target = b["returns_to_go"][:, -1]  # [B], G_t of the transition the window ends at
+        loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, (pred - target).pow(2).mean(), self.clip)
+        replay.update_errors(picks, (pred - target).abs().detach().cpu().numpy())
+        return loss
+
+    def dt_update(self, replay: HybridReplay, rng: np.random.Generator) -> float:
+        """One slow-timescale step on K-step trajectory segments (eq. 16)."""
+        windows, _ = replay.sample(self.cfg.batch_size, rng)
+        self.dt.train()
+        b = to_tensors(windows, next(self.dt.parameters()).device)
+        return apply_update(self.dt, self.dt_opt, self.dt_sched, dt_loss(self.dt, b), self.clip)
+
+    def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
+        losses = {}
+        if self.cfg.use_rtgp:  # the fixed-target ablation never reads the RTGP
+            losses["rtgp_loss"] = float(np.mean([self.rtgp_update(replay, rng)
+                                                 for _ in range(self.cfg.rtgp_updates_per_iteration)]))  # fmt: skip
+        losses["dt_loss"] = float(np.mean([self.dt_update(replay, rng) for _ in range(self.cfg.dt_updates_per_iteration)]))
+        return losses
+
+    def state_dict(self) -> dict:
+        return {"dt": self.dt.state_dict(), "rtgp": self.rtgp.state_dict(), "target_return": self.target_return}
+
+
+@dataclass
+class OnlineRun:
+    """A fine-tuning run: its learner, the transitions it consumed and its learning curves."""
+
+    learner: Learner
+    online_transitions: int
+    seconds: float
+    history: dict[str, list] = field(default_factory=dict)
+
+
+def _curve_point(history: dict, learner: Learner, sim: SimConfig, validation: EvalConfig, iteration: int, online: int):
+    result = evaluate(learner.evaluator(), sim, validation, progress=False)
+    history["val_iteration"].append(iteration)
+    history["val_transitions"].append(online)
+    for key in ("success_rate", "collision_rate", "reward"):
+        history[f"val_{key}"].append(result.summary[key])
+
+
+def finetune(
+    learner: Learner,
+    replay: HybridReplay,
+    sim: SimConfig,
+    cfg: OnlineConfig,
+    *,
+    validation: EvalConfig | None = None,
+    progress: bool = True,
+) -> OnlineRun:
+    """Algorithm 1's online loop until ``cfg.transitions`` online transitions are consumed.
+
+    ``validation``: scenarios of the learning curve, measured before the first iteration,
+    every ``eval_every`` iterations and at the end; None skips it.
+    """
+    history = {k: [] for k in ("iteration", "transitions", "episode_return", "val_iteration", "val_transitions",
+                               "val_success_rate", "val_collision_rate", "val_reward")}  # fmt: skip
+    rng = np.random.default_rng(cfg.seed)
+    start = time.perf_counter()
+    online, iteration, next_scenario = 0, 0, cfg.first_scenario
+    with torch.random.fork_rng(devices=[]):  # dropout's draws, scoped as in offline pre-training
+        torch.manual_seed(cfg.seed)
+        if validation is not None:
+            _curve_point(history, learner, sim, validation, iteration, online)
+        bar = tqdm(total=cfg.transitions, desc=f"online {learner.name}", disable=not progress, leave=False)
+        while online < cfg.transitions:
+            seeds = scenarios.scenario_seed("train", next_scenario + np.arange(cfg.episodes_per_iteration))
+            next_scenario += cfg.episodes_per_iteration
+            episodes = rollout(learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False)
+            steps = sum(len(ep["actions"]) for ep in episodes)
+            replay.online.add(episodes, np.full(len(episodes), replay.largest_error()))
+            losses = learner.train_iteration(replay, rng)
+            online += steps
+            iteration += 1
+            bar.update(steps)
+            history["iteration"].append(iteration)
+            history["transitions"].append(online)
+            history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
+            for key, value in losses.items():
+                history.setdefault(key, []).append(value)
+            if validation is not None and (iteration % cfg.eval_every == 0 or online >= cfg.transitions):
+                _curve_point(history, learner, sim, validation, iteration, online)
+                bar.set_postfix(val_success=history["val_success_rate"][-1])
+        bar.close()
+    return OnlineRun(learner, online, time.perf_counter() - start, history)
+
+
+def save_run(path: str | Path, run: OnlineRun, cfg: OnlineConfig) -> Path:
+    """The fine-tuned models with their config, curves and budget (atomic)."""
+    path = Path(path)
+    save_atomic(path, {"method": run.learner.name, "models": run.learner.state_dict(), "config": cfg,
+                       "online_transitions": run.online_transitions, "history": run.history})  # fmt: skip
+    return path
