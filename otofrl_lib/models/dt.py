@@ -135,6 +135,23 @@ class DecisionTransformer(nn.Module):
         timesteps: torch.Tensor,  # [B, K] int, step index within the episode
         mask: torch.Tensor,  # [B, K] bool, True = real step, padding on the left
     ) -> torch.Tensor:  # [B, K, 2] predicted a_t, from R̂_<=t, s_<=t, a_<t
+        """The deterministic head on the state tokens: tanh bounds each component by v_max."""
+        features = self.state_features(states, actions, returns_to_go, timesteps, mask)  # [B, K, H]
+        return torch.tanh(self.predict_action(features)) * self.cfg.v_max
+
+    def state_features(
+        self,
+        states: torch.Tensor,  # [B, K, N, F] joint states, F = 13
+        actions: torch.Tensor,  # [B, K, 2] actions taken (current step's: anything, e.g. zeros)
+        returns_to_go: torch.Tensor,  # [B, K] or [B, K, 1] R̂ (from the RTGP in OTOFRL)
+        timesteps: torch.Tensor,  # [B, K] int, step index within the episode
+        mask: torch.Tensor,  # [B, K] bool, True = real step, padding on the left
+    ) -> torch.Tensor:  # [B, K, H] output of the state token s_t, from R̂_<=t, s_<=t, a_<t
+        """The trunk up to the final LayerNorm, read at each step's state token.
+
+        Shared by every action head (the DT's deterministic one, the ODT's Gaussian one), so
+        the checks, the padding and the causal masking live in one place.
+        """
         self._check_inputs(states, actions, returns_to_go, timesteps, mask)
         b, k = mask.shape
         real = mask.unsqueeze(-1)  # [B, K, 1]
@@ -153,7 +170,7 @@ class DecisionTransformer(nn.Module):
             x = block(x, allowed)
         x = self.ln_out(x).reshape(b, k, 3, self.cfg.hidden)  # [B, K, 3, H]
         # Read a_t off the state token s_t: it has seen R̂_<=t, s_<=t and a_<t, not a_t.
-        return torch.tanh(self.predict_action(x[:, :, 1])) * self.cfg.v_max
+        return x[:, :, 1]
 
     @torch.no_grad()
     def act(

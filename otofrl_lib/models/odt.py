@@ -1,0 +1,214 @@
+"""The Online Decision Transformer's stochastic policy (Zheng, Zhang and Grover, ICML 2022).
+
+ODT keeps the Decision Transformer's trunk (``DecisionTransformer.state_features``) but reads
+a distribution off each state token instead of one action: a diagonal Gaussian over the
+pre-tanh action u, squashed as a = v_max * tanh(u), so every draw respects the speed bound.
+It is trained on the same hindsight windows as the DT with a max-entropy sequence objective:
+
+* policy loss = NLL - lambda * H, where NLL is minus the mean log-likelihood of the window's
+  actions at the real steps and H is the policy's entropy there, weighted by a temperature
+  lambda that the policy loss treats as a constant;
+* temperature loss = lambda * (H - beta), with beta = -|A| the target entropy and H treated as
+  a constant: descending it lowers lambda while H > beta and raises it while H < beta, the
+  dual (Lagrangian) update of the constraint H >= beta.
+
+The squashed Gaussian has no closed-form entropy, so H is estimated by Monte Carlo as
+-E[log pi(a)] over reparameterised draws, which keeps it differentiable in the policy.
+
+Taken from Zheng et al.'s code (github.com/facebookresearch/online-dt):
+
+* log-std bounds [-5, 2], reached smoothly: log_std = lo + (hi - lo) * (tanh(z) + 1) / 2
+  (``DiagGaussianActor``, decision_transformer/models/decision_transformer.py, itself from
+  pytorch_sac); orthogonal weights and zero biases on both head layers (same class);
+* the tanh log-Jacobian in its stable form 2 (log 2 - u - softplus(-2u)) (``TanhTransform``,
+  same file) and the one-sample entropy estimate (``SquashedNormal.entropy``, same file);
+* initial temperature 0.1 (``--init_temperature``, main.py), target entropy -act_dim
+  (``Experiment.__init__``, main.py), temperature learned as its log, with its own Adam
+  optimiser at lr 1e-4, betas (0.9, 0.999) (main.py: the optimiser is the caller's, here);
+* the two losses as above (``loss_fn`` in main.py, ``train_step_stochastic`` in trainer.py),
+  and the 1e-6 margin inside the action bound that keeps atanh finite on boundary actions
+  (main.py ``_get_env_spec``, data.py clamps the dataset actions to it).
+
+Where this differs: the entropy is averaged over the real steps only (online-dt averages over
+padding too), and the distribution is scaled by v_max (online-dt's actions are in [-1, 1]).
+"""
+
+from __future__ import annotations
+
+import math
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from otofrl_lib.models.dt import DecisionTransformer, DTConfig
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # online-dt's DiagGaussianActor log_std_bounds
+BOUND_MARGIN = 1e-6  # online-dt's action range is [low + 1e-6, high - 1e-6]; relative to v_max here
+BATCH_KEYS = ("states", "actions", "returns_to_go", "timesteps", "mask")
+
+
+class SquashedGaussian:
+    """a = v_max * tanh(u), u ~ N(mean, exp(log_std)^2) independently per action component.
+
+    The event is the last axis (the action components); everything before it is batch.
+    """
+
+    def __init__(
+        self,
+        mean: torch.Tensor,  # [..., A] mean of the pre-tanh Gaussian
+        log_std: torch.Tensor,  # [..., A] log standard deviation of the pre-tanh Gaussian
+        v_max: float,  # action bound: each component lies in (-v_max, v_max)
+    ) -> None:
+        if mean.shape != log_std.shape or mean.dim() == 0:
+            raise ValueError(f"mean {tuple(mean.shape)} and log_std {tuple(log_std.shape)}: expected equal [..., A] shapes")
+        if not v_max > 0.0:
+            raise ValueError(f"v_max = {v_max!r}: expected > 0")
+        self.mean = mean
+        self.log_std = log_std
+        self.v_max = float(v_max)
+
+    def _log_prob_pre_tanh(self, u: torch.Tensor) -> torch.Tensor:  # [..., A] -> [...]
+        """log density of a = v_max tanh(u), evaluated at the pre-tanh u (no atanh needed)."""
+        z = (u - self.mean) * torch.exp(-self.log_std)  # [..., A] standardised
+        gaussian = -0.5 * z**2 - self.log_std - 0.5 * math.log(2 * math.pi)  # [..., A]
+        # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)): exact, and it neither rounds
+        # 1 - tanh^2 to 0 for large |u| nor loses precision near 0 as the direct form does.
+        log_dtanh = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))  # [..., A]
+        # Change of variables a = v_max tanh(u): subtract log|da/du| = log v_max + log_dtanh.
+        return (gaussian - log_dtanh).sum(-1) - self.mean.shape[-1] * math.log(self.v_max)
+
+    def log_prob(self, action: torch.Tensor) -> torch.Tensor:  # [..., A] -> [...]
+        """log pi(action), summed over the components; actions on or past the bound are clamped
+        1e-6 (relative) inside it, where atanh is finite, as online-dt clamps its dataset."""
+        limit = 1.0 - BOUND_MARGIN
+        y = (action / self.v_max).clamp(-limit, limit)  # [..., A] in (-1, 1)
+        return self._log_prob_pre_tanh(torch.atanh(y))
+
+    def _sample_pre_tanh(self, shape: tuple[int, ...], generator: torch.Generator | None) -> torch.Tensor:
+        noise = torch.randn(
+            shape + self.mean.shape, generator=generator, dtype=self.mean.dtype, device=self.mean.device
+        )  # [*shape, ..., A]
+        return self.mean + torch.exp(self.log_std) * noise  # reparameterised: differentiable
+
+    def rsample(self, generator: torch.Generator | None = None) -> torch.Tensor:  # [..., A]
+        """One reparameterised draw, inside (-v_max, v_max) (up to float rounding at the bound)."""
+        return torch.tanh(self._sample_pre_tanh((), generator)) * self.v_max
+
+    def entropy(self, n_samples: int = 1, generator: torch.Generator | None = None) -> torch.Tensor:  # [...]
+        """Monte Carlo -E[log pi(a)] over n_samples reparameterised draws (online-dt uses 1)."""
+        if type(n_samples) is not int or n_samples < 1:
+            raise ValueError(f"n_samples = {n_samples!r}: expected an int >= 1")
+        u = self._sample_pre_tanh((n_samples,), generator)  # [n, ..., A]
+        # Scored at the pre-tanh draw: going through a and atanh would clamp saturated draws
+        # (tanh(u) rounds to 1) and bias the estimate; online-dt avoids this with its cache.
+        return -self._log_prob_pre_tanh(u).mean(0)
+
+    def mode(self) -> torch.Tensor:  # [..., A]
+        """v_max tanh(mean): the deterministic (evaluation) action, online-dt's ``mean``."""
+        return torch.tanh(self.mean) * self.v_max
+
+
+class OnlineDecisionTransformer(DecisionTransformer):
+    """ODT policy: the DT trunk with a squashed Gaussian head and a learned temperature.
+
+    ``forward`` (and so the inherited ``act``) gives the distribution's mode, the evaluation
+    action, with exactly the DT's interface; ``sample_action`` draws the exploration action.
+    The inputs follow ``DecisionTransformer`` (left padding, ``mask`` True for real steps).
+    """
+
+    def __init__(self, cfg: DTConfig, init_temperature: float = 0.1) -> None:
+        super().__init__(cfg)
+        if not (isinstance(init_temperature, (int, float)) and init_temperature > 0.0):
+            raise ValueError(f"init_temperature = {init_temperature!r}: expected > 0")
+        # The inherited ``predict_action`` is the mean head; ``predict_log_std`` is new.
+        self.predict_log_std = nn.Linear(cfg.hidden, cfg.act_dim)
+        for head in (self.predict_action, self.predict_log_std):  # online-dt's DiagGaussianActor init
+            nn.init.orthogonal_(head.weight)
+            nn.init.zeros_(head.bias)
+        # Learned as its log so it stays positive under unconstrained gradient steps.
+        self.log_temperature = nn.Parameter(torch.tensor(math.log(init_temperature)))
+        self.target_entropy = -float(cfg.act_dim)  # beta = -|A|, online-dt's main.py
+
+    def temperature(self) -> torch.Tensor:  # [] lambda = exp(log_temperature)
+        return self.log_temperature.exp()
+
+    def policy_parameters(self) -> list[nn.Parameter]:
+        """Every parameter but ``log_temperature``, which its own optimiser updates."""
+        return [p for name, p in self.named_parameters() if name != "log_temperature"]
+
+    def distribution(
+        self,
+        states: torch.Tensor,  # [B, K, N, F] joint states, F = 13
+        actions: torch.Tensor,  # [B, K, 2] actions taken (current step's: anything, e.g. zeros)
+        returns_to_go: torch.Tensor,  # [B, K] or [B, K, 1] R̂
+        timesteps: torch.Tensor,  # [B, K] int, step index within the episode
+        mask: torch.Tensor,  # [B, K] bool, True = real step, padding on the left
+    ) -> SquashedGaussian:  # over [B, K, 2]: pi(a_t | R̂_<=t, s_<=t, a_<t)
+        features = self.state_features(states, actions, returns_to_go, timesteps, mask)  # [B, K, H]
+        mean = self.predict_action(features)  # [B, K, 2]
+        # tanh, not a hard clamp, keeps a gradient at the bounds (online-dt, pytorch_sac).
+        squashed = torch.tanh(self.predict_log_std(features))  # [B, K, 2] in [-1, 1]
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (squashed + 1.0)  # [B, K, 2]
+        return SquashedGaussian(mean, log_std, self.cfg.v_max)
+
+    def forward(
+        self,
+        states: torch.Tensor,  # [B, K, N, F]
+        actions: torch.Tensor,  # [B, K, 2]
+        returns_to_go: torch.Tensor,  # [B, K] or [B, K, 1]
+        timesteps: torch.Tensor,  # [B, K] int
+        mask: torch.Tensor,  # [B, K] bool, left padding
+    ) -> torch.Tensor:  # [B, K, 2] the mode v_max tanh(mean), the evaluation action
+        return self.distribution(states, actions, returns_to_go, timesteps, mask).mode()
+
+    @torch.no_grad()
+    def sample_action(
+        self,
+        states: torch.Tensor,  # [B, K, N, F] last K steps, the current one last
+        actions: torch.Tensor,  # [B, K, 2] the current step's entry is ignored by causality
+        returns_to_go: torch.Tensor,  # [B, K] or [B, K, 1]
+        timesteps: torch.Tensor,  # [B, K] int
+        mask: torch.Tensor,  # [B, K] bool, left padding; the last step must be real
+        generator: torch.Generator | None = None,  # on the model's device; None: torch's global one
+    ) -> torch.Tensor:  # [B, 2] exploration action for the current step
+        """A draw from pi at the current (last) step; the caller chooses train/eval mode."""
+        dist = self.distribution(states, actions, returns_to_go, timesteps, mask)  # over [B, K, 2]
+        if not bool(mask[:, -1].all()):
+            raise ValueError("mask[:, -1] must be True: the current step is the last position (left padding)")
+        return SquashedGaussian(dist.mean[:, -1], dist.log_std[:, -1], dist.v_max).rsample(generator)
+
+
+def odt_losses(
+    model: OnlineDecisionTransformer,
+    batch: dict[str, torch.Tensor],  # states [B, K, N, F], actions [B, K, 2], returns_to_go
+    # [B, K] or [B, K, 1], timesteps [B, K] int, mask [B, K] bool; other keys are ignored
+    *,
+    generator: torch.Generator | None = None,  # for the entropy draw; None: torch's global one
+) -> dict[str, torch.Tensor]:  # each [] scalar: loss, nll, entropy
+    """online-dt's policy loss NLL - lambda H over the real steps, lambda held constant.
+
+    ``entropy`` keeps its graph: pass it to ``temperature_loss``, which detaches it.
+    """
+    missing = [key for key in BATCH_KEYS if key not in batch]
+    if missing:
+        raise KeyError(f"batch lacks {missing}; expected keys {list(BATCH_KEYS)}")
+    mask = batch["mask"]  # [B, K]
+    dist = model.distribution(*(batch[key] for key in BATCH_KEYS))  # over [B, K, 2]
+    # Padded targets are replaced before scoring, not only after: where() passes a zero
+    # gradient to the unselected branch, but log_prob's own derivative at a NaN target is
+    # NaN, and 0 * NaN would still poison the gradient.
+    target = torch.where(mask.unsqueeze(-1), batch["actions"], 0.0)  # [B, K, 2]
+    n_real = mask.sum().clamp(min=1)
+    log_likelihood = torch.where(mask, dist.log_prob(target), 0.0)  # [B, K]
+    entropy_per_step = torch.where(mask, dist.entropy(1, generator), 0.0)  # [B, K]
+    nll = -log_likelihood.sum() / n_real
+    entropy = entropy_per_step.sum() / n_real
+    return {"loss": nll - model.temperature().detach() * entropy, "nll": nll, "entropy": entropy}
+
+
+def temperature_loss(
+    model: OnlineDecisionTransformer,
+    entropy: torch.Tensor,  # [] the policy's entropy, e.g. odt_losses(...)["entropy"]
+) -> torch.Tensor:  # [] scalar; its gradient reaches log_temperature only
+    """lambda (H - beta), H held constant: descent lowers lambda while H > beta, raises it below."""
+    return model.temperature() * (entropy - model.target_entropy).detach()

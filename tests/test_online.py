@@ -1,0 +1,98 @@
+"""Online fine-tuning (Algorithm 1's online loop): timescales, budget, determinism, learning."""
+
+import numpy as np
+import pytest
+import torch
+
+from otofrl_lib.config import dataset_config, eval_config, offline_config, online_config, sim_config
+from otofrl_lib.data import dataset, minari_store
+from otofrl_lib.data.windows import TrajectoryWindows
+from otofrl_lib.replay import EpisodeSource
+from otofrl_lib.train import offline, online
+
+SIM = sim_config()
+HORIZON = SIM.max_steps + 1
+OFF = offline_config(updates=4, batch_size=8, context=4, hidden=32, dt_layers=1, rtgp_heads=2, warmup_updates=1,
+                     dropout=0.0, checkpoint_every=4, holdout_fraction=0.0)  # fmt: skip
+VAL = eval_config(split="val", n_episodes=16, batch_size=16)
+
+
+@pytest.fixture(scope="module")
+def windows():
+    episodes = dataset.collect(SIM, dataset_config(n_episodes=64, batch_size=64), progress=False)
+    return TrajectoryWindows(minari_store.pad_episodes(episodes, max_len=HORIZON), OFF.context, OFF.gamma)
+
+
+def fresh_models(seed=0):
+    torch.manual_seed(seed)
+    return offline.build_models(OFF, SIM)
+
+
+def run(windows, cfg, validation=None, models=None):
+    dt, rtgp = models or fresh_models()
+    replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
+                                  OFF.gamma, HORIZON)  # fmt: skip
+    learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=SIM.max_steps)
+    return online.finetune(learner, replay, SIM, cfg, validation=validation, progress=False), replay
+
+
+def test_fast_and_slow_update_counts_follow_the_parameters(windows):
+    cfg = online_config(transitions=300, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
+                        rtgp_updates_per_iteration=3)  # fmt: skip
+    result, _ = run(windows, cfg)
+    iterations = result.history["iteration"][-1]
+    assert iterations >= 1
+    assert result.learner.rtgp_sched.last_epoch == 3 * iterations
+    assert result.learner.dt_sched.last_epoch == 1 * iterations
+    assert result.learner.rtgp_opt.param_groups[0]["lr"] == cfg.rtgp_learning_rate
+    assert result.learner.dt_opt.param_groups[0]["lr"] == cfg.dt_learning_rate
+
+
+def test_fixed_target_ablation_leaves_the_rtgp_untouched(windows):
+    cfg = online_config(transitions=200, episodes_per_iteration=4, batch_size=8, use_rtgp=False)
+    dt, rtgp = fresh_models()
+    before = [p.detach().clone() for p in rtgp.parameters()]
+    result, _ = run(windows, cfg, models=(dt, rtgp))
+    assert result.learner.rtgp_sched.last_epoch == 0 and "rtgp_loss" not in result.history
+    assert all(torch.equal(a, b) for a, b in zip(before, rtgp.parameters()))
+    assert result.learner.explorer().target == 1.0 and result.learner.explorer().rtgp is None
+
+
+def test_budget_counts_every_online_transition_and_stops_once_spent(windows):
+    cfg = online_config(transitions=350, episodes_per_iteration=4, batch_size=8, replay_capacity=250)
+    result, replay = run(windows, cfg)
+    per_iteration = np.diff(np.r_[0, result.history["transitions"]])
+    assert result.online_transitions == result.history["transitions"][-1] >= cfg.transitions
+    assert result.history["transitions"][-2] < cfg.transitions  # the last iteration was the one that crossed
+    assert np.all(per_iteration >= cfg.episodes_per_iteration)
+    assert replay.online.n_transitions <= cfg.replay_capacity
+
+
+def test_same_seed_same_curves(windows):
+    cfg = online_config(transitions=150, episodes_per_iteration=4, batch_size=8, eval_every=1)
+    small_val = eval_config(split="val", n_episodes=4, batch_size=4)
+    first, _ = run(windows, cfg, small_val)
+    second, _ = run(windows, cfg, small_val)
+    assert first.history == second.history
+
+
+def test_fine_tuning_improves_a_weak_policy(windows):
+    # An untrained DT barely moves and is run over by the humans; blending in the ORCA data
+    # of D_p must teach it to reach goals within a few thousand online transitions.
+    cfg = online_config(transitions=4000, episodes_per_iteration=8, batch_size=32, dt_updates_per_iteration=30,
+                        dt_learning_rate=1e-3, use_rtgp=False, eval_every=1000)  # fmt: skip
+    result, _ = run(windows, cfg, VAL)
+    rewards, success = result.history["val_reward"], result.history["val_success_rate"]
+    assert len(rewards) == 2  # before and after
+    assert rewards[-1] > rewards[0] + 0.1 and success[-1] > success[0]
+
+
+def test_load_pretrained_refuses_missing_and_unfinished_runs(windows, tmp_path):
+    with pytest.raises(offline.CheckpointError, match="no offline checkpoint"):
+        offline.load_pretrained(tmp_path, OFF, SIM)
+    offline.pretrain(windows, SIM, OFF, tmp_path, stop_after=2, progress=False)
+    with pytest.raises(offline.CheckpointError, match="did not finish"):
+        offline.load_pretrained(tmp_path, OFF, SIM)
+    offline.pretrain(windows, SIM, OFF, tmp_path, progress=False)
+    dt, rtgp, target = offline.load_pretrained(tmp_path, OFF, SIM)
+    assert not dt.training and not rtgp.training and np.isfinite(target)
