@@ -8,7 +8,7 @@ from otofrl_lib.config import dataset_config, eval_config, offline_config, onlin
 from otofrl_lib.data import dataset, minari_store
 from otofrl_lib.data.windows import TrajectoryWindows
 from otofrl_lib.replay import EpisodeSource
-from otofrl_lib.train import offline, online
+from otofrl_lib.train import odt, offline, online
 
 SIM = sim_config()
 HORIZON = SIM.max_steps + 1
@@ -96,3 +96,33 @@ def test_load_pretrained_refuses_missing_and_unfinished_runs(windows, tmp_path):
     offline.pretrain(windows, SIM, OFF, tmp_path, progress=False)
     dt, rtgp, target = offline.load_pretrained(tmp_path, OFF, SIM)
     assert not dt.training and not rtgp.training and np.isfinite(target)
+
+
+def test_odt_replay_starts_with_the_best_offline_episodes_and_replaces_the_worst_first():
+    episodes = dataset.collect(SIM, dataset_config(n_episodes=24, batch_size=24), progress=False)
+    cfg = online_config(replay_capacity=300)
+    replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
+    returns = np.array([np.sum(OFF.gamma ** np.arange(len(ep["rewards"])) * ep["rewards"]) for ep in episodes])
+    kept = replay.online.source.returns
+    assert replay.online.n_transitions <= 300 and replay.split(8) == (0, 8)
+    assert kept.min() >= np.sort(returns)[::-1][len(kept)]  # nothing left out beats anything kept
+    first_out = replay.online.episodes[0]["seed"]
+    replay.online.add(episodes[:1], np.ones(1))  # one online episode evicts from the front
+    assert first_out not in [ep["seed"] for ep in replay.online.episodes]
+    assert kept[0] == kept.min()
+
+
+def test_odt_pretrains_and_fine_tunes_end_to_end(windows):
+    episodes = dataset.collect(SIM, dataset_config(n_episodes=16, batch_size=16), progress=False)
+    cfg = online_config(transitions=200, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1)
+    learner, history = odt.pretrain_odt(windows, SIM, OFF, cfg, eval_target=0.5, progress=False)
+    assert len(history["odt_nll"]) == OFF.updates
+    assert learner.explorer().target == pytest.approx(1.0) and learner.evaluator().target == 0.5
+    start_temperature = float(learner.model.temperature().detach())
+    replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
+    result = online.finetune(learner, replay, SIM, cfg, progress=False)
+    assert result.online_transitions >= 200 and len(result.history["odt_temperature"]) == result.history["iteration"][-1]
+    # Adam's first step is exactly lr * sign(gradient): the temperature moves towards -|A|.
+    first_entropy, first_temperature = result.history["odt_entropy"][0], result.history["odt_temperature"][0]
+    assert first_entropy != learner.model.target_entropy
+    assert (first_temperature - start_temperature) * (first_entropy - learner.model.target_entropy) < 0

@@ -1,0 +1,116 @@
+"""The ODT baseline (Zheng et al. 2022): offline pre-training and online fine-tuning.
+
+Same offline data, pre-training budget (``offline.updates`` at ``offline.batch_size``, LAMB,
+warm-up, clip) and online transition budget as OTOFRL; what differs is ODT's own recipe:
+
+- a stochastic policy (``models.odt``) trained by NLL minus a temperature-weighted entropy,
+  the temperature tuned by its Lagrangian towards -|A| (Adam, its own step size);
+- one replay of whole trajectories, initialised with the offline trajectories of highest
+  return (as many as fit ``replay_capacity`` transitions, the replay size OTOFRL uses) and
+  replaced first-in-first-out by online ones; sampled uniformly over transitions (ODT draws
+  a trajectory with probability proportional to its length, then a window in it);
+- returns-to-go relabelled in hindsight from the rewards obtained (``OnlineBuffer``);
+- exploration by sampling the policy conditioned on ``odt_online_target_scale`` times the
+  evaluation target (online-dt explores with twice its evaluation return); evaluation with
+  the mode, conditioned on the DT baseline's fixed target (the best initial return of D_p).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from otofrl_lib.config import OfflineConfig, OnlineConfig, SimConfig
+from otofrl_lib.data.windows import TrajectoryWindows
+from otofrl_lib.models.dt import DTConfig
+from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, temperature_loss
+from otofrl_lib.policies.base import Policy
+from otofrl_lib.policies.sequence import DecisionTransformerPolicy
+from otofrl_lib.replay import HybridReplay, OnlineBuffer, PriorityWeights
+from otofrl_lib.train.offline import make_optimizer, resolve_device, to_tensors
+from otofrl_lib.train.online import Learner
+
+
+def build_odt(off: OfflineConfig, on: OnlineConfig, sim: SimConfig) -> OnlineDecisionTransformer:
+    """The ODT with the DT baseline's trunk sizes."""
+    return OnlineDecisionTransformer(DTConfig(n_humans=sim.n_humans, hidden=off.hidden, n_layers=off.dt_layers,
+                                              n_heads=off.dt_heads, context=off.context, max_timestep=sim.max_steps + 1,
+                                              dropout=off.dropout, v_max=sim.v_max),
+                                     init_temperature=on.odt_init_temperature)  # fmt: skip
+
+
+class OdtLearner(Learner):
+    """One ODT: its policy optimiser (LAMB) and temperature optimiser (Adam), and its two policies."""
+
+    def __init__(self, model: OnlineDecisionTransformer, off: OfflineConfig, on: OnlineConfig, *,
+                 learning_rate: float, warmup_updates: int, eval_target: float, max_steps: int,
+                 name: str = "ODT"):  # fmt: skip
+        self.model, self.off, self.on, self.name = model, off, on, name
+        self.eval_target, self.max_steps = eval_target, max_steps
+        self.opt, self.sched = make_optimizer(model.policy_parameters(), learning_rate, off.weight_decay, warmup_updates)
+        self.temperature_opt = torch.optim.Adam([model.log_temperature], lr=on.odt_temperature_learning_rate,
+                                                betas=(0.9, 0.999))  # fmt: skip
+        self.device = next(model.parameters()).device
+        # Exploration draws from its own generator, so they do not shift dropout's stream.
+        self.generator = torch.Generator(device=self.device).manual_seed(on.seed)
+
+    def update(self, windows: dict[str, np.ndarray]) -> dict[str, float]:
+        """One policy step and one temperature step on a mini-batch of windows."""
+        self.model.train()
+        losses = odt_losses(self.model, to_tensors(windows, self.device))
+        self.opt.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        torch.nn.utils.clip_grad_norm_(self.model.policy_parameters(), self.off.grad_clip)
+        self.opt.step()
+        self.sched.step()
+        self.temperature_opt.zero_grad(set_to_none=True)
+        temperature_loss(self.model, losses["entropy"]).backward()
+        self.temperature_opt.step()
+        return {"odt_nll": float(losses["nll"].detach()), "odt_entropy": float(losses["entropy"].detach()),
+                "odt_temperature": float(self.model.temperature().detach())}  # fmt: skip
+
+    def explorer(self) -> Policy:
+        return DecisionTransformerPolicy(self.model, max_steps=self.max_steps, gamma=self.off.gamma,
+                                         target_return=self.on.odt_online_target_scale * self.eval_target,
+                                         generator=self.generator, name=self.name)  # fmt: skip
+
+    def evaluator(self) -> Policy:
+        return DecisionTransformerPolicy(self.model, max_steps=self.max_steps, gamma=self.off.gamma,
+                                         target_return=self.eval_target, name=self.name)  # fmt: skip
+
+    def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
+        steps = [self.update(replay.sample(self.on.batch_size, rng)[0]) for _ in range(self.on.dt_updates_per_iteration)]
+        return {key: float(np.mean([s[key] for s in steps])) for key in steps[0]}
+
+    def state_dict(self) -> dict:
+        return {"odt": self.model.state_dict(), "eval_target": self.eval_target}
+
+
+def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig, on: OnlineConfig, *,
+                 eval_target: float, progress: bool = True) -> tuple[OdtLearner, dict[str, list]]:  # fmt: skip
+    """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online)."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(off.seed)
+        model = build_odt(off, on, sim).to(resolve_device(off.device))
+        learner = OdtLearner(model, off, on, learning_rate=off.learning_rate, warmup_updates=off.warmup_updates,
+                             eval_target=eval_target, max_steps=sim.max_steps)  # fmt: skip
+        rng = np.random.default_rng(off.seed)
+        history: dict[str, list] = {}
+        for _ in tqdm(range(off.updates), desc="ODT pre-training", disable=not progress, leave=False):
+            for key, value in learner.update(windows.sample(off.batch_size, rng)).items():
+                history.setdefault(key, []).append(value)
+    model.eval()
+    return learner, history
+
+
+def odt_replay(episodes: list[dict], on: OnlineConfig, context: int, gamma: float, horizon: int) -> HybridReplay:
+    """ODT's trajectory replay, filled with the highest-return offline episodes that fit."""
+    returns = np.array([np.sum(gamma ** np.arange(len(ep["rewards"])) * ep["rewards"]) for ep in episodes])
+    buffer = OnlineBuffer(on.replay_capacity, context, gamma, horizon)
+    best_first = np.argsort(-returns, kind="stable")
+    lengths = np.array([len(episodes[i]["actions"]) for i in best_first])
+    fits = best_first[np.cumsum(lengths) <= on.replay_capacity]
+    # Added worst first, so FIFO replaces the lowest-return offline episodes first.
+    buffer.add([episodes[i] for i in fits[::-1]], np.ones(len(fits)))
+    return HybridReplay(None, buffer, 1.0, PriorityWeights(0.0, 0.0, 0.0))
