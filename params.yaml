@@ -60,3 +60,38 @@ evaluation:
   split: test
   batch_size: 500
   efficiency_unit: 100000.0
+
+online:
+  transitions: 50000
+  episodes_per_iteration: 8
+  first_scenario: 100000
+  replay_capacity: 100000
+  online_fraction: 0.5
+  priority_return: 1.0
+  priority_risk: 1.0
+  priority_error: 1.0
+  batch_size: 256
+  dt_updates_per_iteration: 2
+  rtgp_updates_per_iteration: 4
+  dt_learning_rate: 0.0001
+  rtgp_learning_rate: 0.0005
+  use_rtgp: true
+  odt_online_target_scale: 2.0
+  odt_init_temperature: 0.1
+  odt_temperature_learning_rate: 0.0001
+  eval_every: 20
+  eval_episodes: 100
+  seed: 0
+  device: auto
+
+# Each ablation is OTOFRL with these `online` keys overridden (notebook 03).
+ablations:
+  OTOFRL (fixed RTG):
+    use_rtgp: false
+  OTOFRL (uniform sampling):
+    priority_return: 0.0
+    priority_risk: 0.0
+    priority_error: 0.0
+  OTOFRL (single timescale):
+    rtgp_updates_per_iteration: 2
+    rtgp_learning_rate: 0.0001
