@@ -260,3 +260,16 @@ class OnlineConfig:
 
 def online_config(values: dict | None = None, **overrides) -> OnlineConfig:
     return from_dict(OnlineConfig, {**(values or {}), **overrides}, "online")
+
+
+def online_variants(online: dict | None, ablations: dict | None) -> dict[str, OnlineConfig]:
+    """OTOFRL's config, then one per ablation: the ``online`` section with that ablation's overrides.
+
+    A bad override fails naming the ablation (section ``ablations.<name>``) and the key.
+    """
+    variants = {"OTOFRL": online_config(online)}
+    for name, overrides in (ablations or {}).items():
+        if name in variants or not isinstance(overrides, dict):
+            raise ConfigError(f"ablations.{name}: expected a new name mapped to a dict of 'online' overrides")
+        variants[name] = from_dict(OnlineConfig, {**(online or {}), **overrides}, f"ablations.{name}")
+    return variants

@@ -6,20 +6,33 @@ from otofrl_lib import config
 from otofrl_lib.paths import repo_root
 
 SECTIONS = {"sim": config.sim_config, "dataset": config.dataset_config, "offline": config.offline_config,
-            "evaluation": config.eval_config}  # fmt: skip
+            "online": config.online_config, "evaluation": config.eval_config}  # fmt: skip
 
 
 def test_params_yaml_sections_validate():
     params = config.load_params(repo_root() / "params.yaml")
-    assert set(params) == set(SECTIONS)
+    assert set(params) == set(SECTIONS) | {"ablations"}
     for name, build in SECTIONS.items():
         build(params[name])
+    variants = config.online_variants(params["online"], params["ablations"])
+    assert list(variants) == ["OTOFRL", *params["ablations"]]
+    assert not variants["OTOFRL (fixed RTG)"].use_rtgp and variants["OTOFRL"].use_rtgp
+
+
+def test_bad_ablations_name_the_ablation_and_the_key():
+    with pytest.raises(config.ConfigError, match=r"unknown key\(s\) in section 'ablations.fast': \['rtgp_lr'\]"):
+        config.online_variants({}, {"fast": {"rtgp_lr": 1.0}})
+    with pytest.raises(config.ConfigError, match="ablations.slow.dt_learning_rate = -1.0"):
+        config.online_variants({}, {"slow": {"dt_learning_rate": -1.0}})
+    with pytest.raises(config.ConfigError, match="ablations.OTOFRL"):
+        config.online_variants({}, {"OTOFRL": {}})
 
 
 def test_params_yaml_holds_the_paper_scale():
     params = config.load_params(repo_root() / "params.yaml")
     assert params["dataset"]["n_episodes"] == 10_000 and params["evaluation"]["n_episodes"] == 500
     assert params["offline"]["batch_size"] == 256 and params["offline"]["learning_rate"] == 5e-4
+    assert params["online"]["replay_capacity"] == 100_000 and params["online"]["batch_size"] == 256
 
 
 def test_bad_params_files_name_the_path(tmp_path):
