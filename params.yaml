@@ -82,7 +82,6 @@ online:
   eval_every: 20
   eval_episodes: 100
   seed: 0
-  device: auto
 
 # Each ablation is OTOFRL with these `online` keys overridden (notebook 03).
 ablations:

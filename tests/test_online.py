@@ -58,7 +58,7 @@ def test_fixed_target_ablation_leaves_the_rtgp_untouched(windows):
     assert result.learner.explorer().target == 1.0 and result.learner.explorer().rtgp is None
 
 
-def test_budget_counts_every_online_transition_and_stops_once_spent(windows):
+def test_budget_counts_every_online_transition_and_stops_once_spent(windows, tmp_path):
     cfg = online_config(transitions=350, episodes_per_iteration=4, batch_size=8, replay_capacity=250)
     result, replay = run(windows, cfg)
     per_iteration = np.diff(np.r_[0, result.history["transitions"]])
@@ -66,6 +66,9 @@ def test_budget_counts_every_online_transition_and_stops_once_spent(windows):
     assert result.history["transitions"][-2] < cfg.transitions  # the last iteration was the one that crossed
     assert np.all(per_iteration >= cfg.episodes_per_iteration)
     assert replay.online.n_transitions <= cfg.replay_capacity
+    saved = torch.load(online.save_run(tmp_path / "run.pt", result, cfg), weights_only=True)
+    assert saved["online_transitions"] == result.online_transitions and saved["config"]["replay_capacity"] == 250
+    assert torch.equal(saved["models"]["dt"]["embed_state.weight"], result.learner.dt.embed_state.weight)
 
 
 def test_same_seed_same_curves(windows):

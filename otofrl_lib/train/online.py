@@ -21,6 +21,7 @@ OTOFRL's learner (``OtofrlLearner``):
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -80,7 +81,8 @@ class OtofrlLearner(Learner):
     def __init__(self, dt: DecisionTransformer, rtgp: RTGP, cfg: OnlineConfig, offline: OfflineConfig,
                  *, target_return: float, max_steps: int, name: str = "OTOFRL"):  # fmt: skip
         self.dt, self.rtgp, self.cfg, self.name = dt, rtgp, cfg, name
-        self.gamma, self.clip, self.target_return, self.max_steps = offline.gamma, offline.grad_clip, target_return, max_steps
+        self.gamma, self.clip = offline.gamma, offline.grad_clip
+        self.target_return, self.max_steps = target_return, max_steps
         # No warm-up online: the models arrive trained, at the step sizes of their timescales.
         self.dt_opt, self.dt_sched = make_optimizer(dt.parameters(), cfg.dt_learning_rate, offline.weight_decay, 0)
         self.rtgp_opt, self.rtgp_sched = make_optimizer(rtgp.parameters(), cfg.rtgp_learning_rate,
@@ -122,7 +124,8 @@ class OtofrlLearner(Learner):
         if self.cfg.use_rtgp:  # the fixed-target ablation never reads the RTGP
             losses["rtgp_loss"] = float(np.mean([self.rtgp_update(replay, rng)
                                                  for _ in range(self.cfg.rtgp_updates_per_iteration)]))  # fmt: skip
-        losses["dt_loss"] = float(np.mean([self.dt_update(replay, rng) for _ in range(self.cfg.dt_updates_per_iteration)]))
+        dt_losses = [self.dt_update(replay, rng) for _ in range(self.cfg.dt_updates_per_iteration)]
+        losses["dt_loss"] = float(np.mean(dt_losses))
         return losses
 
     def state_dict(self) -> dict:
@@ -196,6 +199,7 @@ def finetune(
 def save_run(path: str | Path, run: OnlineRun, cfg: OnlineConfig) -> Path:
     """The fine-tuned models with their config, curves and budget (atomic)."""
     path = Path(path)
-    save_atomic(path, {"method": run.learner.name, "models": run.learner.state_dict(), "config": cfg,
-                       "online_transitions": run.online_transitions, "history": run.history})  # fmt: skip
+    save_atomic(path, {"method": run.learner.name, "models": run.learner.state_dict(),
+                       "config": dataclasses.asdict(cfg), "online_transitions": run.online_transitions,
+                       "history": run.history})  # fmt: skip
     return path
