@@ -71,8 +71,8 @@ online:
   priority_risk: 1.0
   priority_error: 1.0
   batch_size: 256
-  dt_updates_per_iteration: 2
-  rtgp_updates_per_iteration: 4
+  dt_updates_per_iteration: 50
+  rtgp_updates_per_iteration: 100
   dt_learning_rate: 0.0001
   rtgp_learning_rate: 0.0005
   use_rtgp: true
@@ -92,5 +92,5 @@ ablations:
     priority_risk: 0.0
     priority_error: 0.0
   OTOFRL (single timescale):
-    rtgp_updates_per_iteration: 2
+    rtgp_updates_per_iteration: 50
     rtgp_learning_rate: 0.0001
