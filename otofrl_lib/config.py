@@ -272,3 +272,35 @@ def online_variants(online: dict | None, ablations: dict | None) -> dict[str, On
             raise ConfigError(f"ablations.{name}: expected a new name mapped to a dict of 'online' overrides")
         variants[name] = from_dict(OnlineConfig, {**(online or {}), **overrides}, f"ablations.{name}")
     return variants
+
+
+@dataclass(frozen=True)
+class CQLConfig:
+    """Continuous CQL (Kumar et al. 2020) on D_p: SAC with twin critics and the conservative penalty.
+
+    Defaults follow the CQL authors' D4RL locomotion settings where our paper is silent;
+    the batch and discount are the paper's ("the same dataset and training parameters").
+    """
+
+    updates: int = positive("gradient steps (the authors run 10^6; see README)", 100_000)
+    batch_size: int = positive("transitions per update (paper: 256)", 256)
+    hidden: int = positive("width of every hidden layer, actor and critics (CQL: 256)", 256)
+    layers: int = positive("hidden layers of the actor and of each critic (CQL: 3)", 3)
+    actor_learning_rate: float = positive("Adam step size of the actor and of the entropy temperature (CQL: 1e-4)", 1e-4)
+    critic_learning_rate: float = positive("Adam step size of the critics (CQL: 3e-4)", 3e-4)
+    gamma: float = _field(0.99, "discount per step (paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
+    tau: float = _field(0.005, "soft target-network update rate (CQL: 5e-3)", lambda v: 0 < v <= 1, "(0, 1]")
+    cql_alpha: float = non_negative("weight of the conservative penalty (CQL, locomotion: 5); the Lagrangian's start", 5.0)
+    cql_samples: int = positive("random and policy actions per state in the log-sum-exp (CQL: 10)", 10)
+    cql_temperature: float = positive("temperature of the log-sum-exp (CQL: 1)", 1.0)
+    lagrange: bool = plain("tune the penalty weight by dual descent towards target_action_gap (CQL's Lagrangian variant)", False)
+    target_action_gap: float = plain("the Lagrangian's threshold tau on the penalty (CQL: 5 on locomotion rewards)", 5.0)
+    bc_updates: int = non_negative("first updates whose actor loss is behaviour cloning (CQL: policy_eval_start)", 10_000)
+    eval_every: int = positive("updates between validation rollouts (learning curve)", 10_000)
+    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    seed: int = non_negative("seed of initialisation, sampling and the policy's draws", 0)
+    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
+
+
+def cql_config(values: dict | None = None, **overrides) -> CQLConfig:
+    return from_dict(CQLConfig, {**(values or {}), **overrides}, "cql")

@@ -347,3 +347,12 @@ def test_policy_loss_overfits_a_tiny_batch():
     # The targets are uniform on [-0.8, 0.8]^2: a policy blind to its inputs cannot get below
     # their entropy, 2 log 1.6 = 0.94 nats; -2 needs the per-step actions memorised.
     assert final <= -2.0 and final <= nlls[0] - 0.5 * abs(nlls[0]), (nlls[0], final)
+
+
+def test_rsample_with_log_prob_scores_its_own_draw():
+    mean, log_std = _params(seed=5)
+    dist = SquashedGaussian(mean, log_std, 1.3)
+    action, log_prob = dist.rsample_with_log_prob(torch.Generator().manual_seed(2))
+    again = dist.rsample(torch.Generator().manual_seed(2))
+    torch.testing.assert_close(action, again)
+    torch.testing.assert_close(log_prob, _oracle(mean, log_std, 1.3).log_prob(action), rtol=1e-5, atol=1e-5)

@@ -94,6 +94,12 @@ class SquashedGaussian:
         """One reparameterised draw, inside (-v_max, v_max) (up to float rounding at the bound)."""
         return torch.tanh(self._sample_pre_tanh((), generator)) * self.v_max
 
+    def rsample_with_log_prob(self, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """One reparameterised draw [..., A] and its log-density [...], scored at the pre-tanh
+        draw so a saturated tanh cannot bias it (SAC's actor and CQL's sampled actions)."""
+        u = self._sample_pre_tanh((), generator)  # [..., A]
+        return torch.tanh(u) * self.v_max, self._log_prob_pre_tanh(u)
+
     def entropy(self, n_samples: int = 1, generator: torch.Generator | None = None) -> torch.Tensor:  # [...]
         """Monte Carlo -E[log pi(a)] over n_samples reparameterised draws (online-dt uses 1)."""
         if type(n_samples) is not int or n_samples < 1:

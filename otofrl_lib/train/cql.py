@@ -1,0 +1,177 @@
+"""Continuous CQL (Kumar et al. 2020) on the offline dataset D_p: the CQL baseline.
+
+SAC (twin critics with soft-updated targets, tanh-Gaussian actor, entropy temperature tuned
+towards -|A|) whose critic loss adds the conservative penalty of CQL(H):
+
+    alpha * ( T log sum_a exp(Q(s, a) / T)  -  Q(s, a_data) )
+
+the log-sum-exp estimated by importance sampling over ``cql_samples`` uniform random
+actions (density (2 v_max)^-|A|), actions of the current policy at s and at s', each term
+corrected by its log-density (the authors' estimator). It pushes Q down on actions the
+dataset does not contain and up on those it does. ``lagrange`` replaces the fixed alpha by
+a dual variable that keeps the penalty near ``target_action_gap``. The Bellman target is
+r + gamma (1 - terminated) min_i Q'_i(s', a'), a' ~ pi(s') (the authors' deterministic
+backup, no entropy term). The first ``bc_updates`` actor updates clone the dataset actions
+(the authors' policy_eval_start), the rest maximise min_i Q - temperature * log pi.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
+from otofrl_lib.policies.base import Policy
+from otofrl_lib.train.offline import resolve_device, to_tensors
+
+KEYS = ("states", "actions", "rewards", "next_states", "terminated")
+
+
+def transitions(episodes: list[dict]) -> dict[str, np.ndarray]:
+    """Every (s, a, r, s', terminated) of the episodes, states flattened: [T_total, N * 13] etc."""
+    def flat(obs):
+        return obs.reshape(len(obs), -1)
+
+    return {
+        "states": np.concatenate([flat(ep["observations"][:-1]) for ep in episodes]).astype(np.float32),
+        "actions": np.concatenate([ep["actions"] for ep in episodes]).astype(np.float32),
+        "rewards": np.concatenate([ep["rewards"] for ep in episodes]).astype(np.float32),
+        "next_states": np.concatenate([flat(ep["observations"][1:]) for ep in episodes]).astype(np.float32),
+        # Truncation at the time limit is not an end of the MDP: only terminations stop the backup.
+        "terminated": np.concatenate([ep["terminations"] for ep in episodes]).astype(np.float32),
+    }
+
+
+class ActorPolicy(Policy):
+    """A Markov actor as a batched policy: the mode of pi(. | s_t), s_t the flattened joint state."""
+
+    def __init__(self, actor: TanhGaussianActor, name: str = "CQL"):
+        self.actor, self.name = actor, name
+        self.device = next(actor.parameters()).device
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:  # [B, N, 13] -> [B, 2]
+        states = torch.as_tensor(obs.reshape(len(obs), -1), dtype=torch.float32, device=self.device)
+        return self.actor(states).mode().cpu().numpy()
+
+
+class CQL:
+    """The actor, the twin critics and their targets, the temperatures, their optimisers."""
+
+    def __init__(self, cfg: CQLConfig, state_dim: int, act_dim: int, v_max: float, device: torch.device):
+        self.cfg, self.v_max, self.act_dim = cfg, v_max, act_dim
+        self.actor = TanhGaussianActor(state_dim, act_dim, cfg.hidden, cfg.layers, v_max).to(device)
+        self.critic = TwinQ(state_dim, act_dim, cfg.hidden, cfg.layers).to(device)
+        self.target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_temperature = torch.zeros((), device=device, requires_grad=True)  # SAC's alpha = 1 at start
+        self.log_alpha = torch.tensor(math.log(max(cfg.cql_alpha, 1e-8)), device=device, requires_grad=True)
+        self.target_entropy = -float(act_dim)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_learning_rate)
+        self.temperature_opt = torch.optim.Adam([self.log_temperature], lr=cfg.actor_learning_rate)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_learning_rate)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.critic_learning_rate)
+        self.updates = 0
+
+    def alpha(self) -> torch.Tensor:
+        """The penalty weight: fixed ``cql_alpha``, or the Lagrangian's dual variable."""
+        if self.cfg.lagrange:
+            return self.log_alpha.exp().clamp(0.0, 1e6)
+        return torch.tensor(self.cfg.cql_alpha, device=self.log_alpha.device)
+
+    def _policy_q(self, states: torch.Tensor, actions_from: torch.Tensor) -> torch.Tensor:
+        """Q(s, a) - log pi(a | s'') for n draws a ~ pi(. | s''), s'' = ``actions_from``: [2, B, n]."""
+        n = self.cfg.cql_samples
+        with torch.no_grad():  # the penalty trains the critics only
+            actions, log_prob = self.actor(actions_from.repeat_interleave(n, 0)).rsample_with_log_prob()  # [Bn, A], [Bn]
+        q = self.critic(states.repeat_interleave(n, 0), actions)  # [2, B n]
+        return (q - log_prob).view(2, -1, n)
+
+    def penalty(self, b: dict[str, torch.Tensor], q_data: torch.Tensor) -> torch.Tensor:  # -> [2]
+        """CQL(H)'s T logsumexp(Q / T) - Q(s, a_data), per critic, averaged over the batch."""
+        n, batch = self.cfg.cql_samples, len(b["states"])
+        random_actions = (torch.rand(batch * n, self.act_dim, device=q_data.device) * 2 - 1) * self.v_max
+        log_uniform = -self.act_dim * math.log(2 * self.v_max)  # density of the uniform proposal
+        q_random = self.critic(b["states"].repeat_interleave(n, 0), random_actions).view(2, batch, n) - log_uniform
+        q_current = self._policy_q(b["states"], b["states"])  # [2, B, n]
+        q_next = self._policy_q(b["states"], b["next_states"])  # [2, B, n]
+        stacked = torch.cat((q_random, q_current, q_next), dim=-1) / self.cfg.cql_temperature  # [2, B, 3n]
+        soft_max = torch.logsumexp(stacked, dim=-1) * self.cfg.cql_temperature  # [2, B]
+        return soft_max.mean(1) - q_data.mean(1)
+
+    def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One critic step (Bellman + penalty), one actor step, one temperature step, soft targets."""
+        cfg = self.cfg
+        with torch.no_grad():
+            next_actions, _ = self.actor(b["next_states"]).rsample_with_log_prob()
+            next_q = self.target(b["next_states"], next_actions).min(0).values  # [B]
+            target = b["rewards"] + cfg.gamma * (1.0 - b["terminated"]) * next_q  # [B]
+        q_data = self.critic(b["states"], b["actions"])  # [2, B]
+        bellman = (q_data - target).pow(2).mean(1).sum()
+        penalty = self.penalty(b, q_data)  # [2]
+        gap = cfg.target_action_gap if cfg.lagrange else 0.0
+        critic_loss = bellman + (self.alpha().detach() * (penalty - gap)).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        if cfg.lagrange:  # dual ascent: alpha grows while the penalty exceeds the gap
+            alpha_loss = -(self.alpha() * (penalty.detach() - gap)).sum() / 2
+            self.alpha_opt.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_opt.step()
+
+        dist = self.actor(b["states"])
+        actions, log_prob = dist.rsample_with_log_prob()  # [B, A], [B]
+        temperature = self.log_temperature.exp().detach()
+        if self.updates < cfg.bc_updates:
+            objective = dist.log_prob(b["actions"])  # behaviour cloning first
+        else:
+            objective = self.critic(b["states"], actions).min(0).values
+        actor_loss = (temperature * log_prob - objective).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+        temperature_loss = -(self.log_temperature * (log_prob.detach() + self.target_entropy)).mean()
+        self.temperature_opt.zero_grad(set_to_none=True)
+        temperature_loss.backward()
+        self.temperature_opt.step()
+
+        with torch.no_grad():  # Polyak averaging of the target critics
+            for p, p_target in zip(self.critic.parameters(), self.target.parameters()):
+                p_target.lerp_(p, cfg.tau)
+        self.updates += 1
+        return {"critic_loss": float(bellman.detach()), "penalty": float(penalty.detach().mean()),
+                "actor_loss": float(actor_loss.detach()), "q_data": float(q_data.detach().mean()),
+                "alpha": float(self.alpha().detach()), "temperature": float(temperature)}  # fmt: skip
+
+    def policy(self, name: str = "CQL") -> ActorPolicy:
+        return ActorPolicy(self.actor, name)
+
+
+def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, validation: EvalConfig | None = None,
+              progress: bool = True) -> tuple[CQL, dict[str, list]]:  # fmt: skip
+    """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data`` (``transitions``)."""
+    missing = [k for k in KEYS if k not in data]
+    if missing:
+        raise KeyError(f"CQL data lacks {missing}; build it with train.cql.transitions(episodes)")
+    device = resolve_device(cfg.device)
+    history: dict[str, list] = {"val_update": [], "val_success_rate": [], "val_reward": []}
+    with torch.random.fork_rng(devices=[]):  # initialisation and every draw, scoped and seeded
+        torch.manual_seed(cfg.seed)
+        learner = CQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
+        rng = np.random.default_rng(cfg.seed)
+        for _ in tqdm(range(cfg.updates), desc="CQL", disable=not progress, leave=False):
+            pick = rng.integers(len(data["states"]), size=cfg.batch_size)
+            for key, value in learner.update(to_tensors({k: data[k][pick] for k in KEYS}, device)).items():
+                history.setdefault(key, []).append(value)
+            if validation is not None and (learner.updates % cfg.eval_every == 0 or learner.updates == cfg.updates):
+                result = evaluate(learner.policy(), sim, validation, progress=False)
+                history["val_update"].append(learner.updates)
+                history["val_success_rate"].append(result.summary["success_rate"])
+                history["val_reward"].append(result.summary["reward"])
+    return learner, history

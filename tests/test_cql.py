@@ -1,0 +1,111 @@
+"""Continuous CQL: shapes, dataset transitions, the conservative penalty, the Lagrangian, targets, a run."""
+
+import numpy as np
+import pytest
+import torch
+
+from otofrl_lib.config import cql_config, dataset_config, eval_config, sim_config
+from otofrl_lib.data import dataset
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
+from otofrl_lib.train import cql
+
+SIM = sim_config()
+TINY = cql_config(updates=4, batch_size=16, hidden=32, layers=2, cql_samples=4, bc_updates=2, device="cpu")
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    return dataset.collect(SIM, dataset_config(n_episodes=6, batch_size=6), progress=False)
+
+
+def test_networks_have_the_documented_shapes():
+    actor, critic = TanhGaussianActor(65, 2, 32, 3, 1.0), TwinQ(65, 2, 32, 3)
+    states = torch.randn(7, 65)
+    draw, log_prob = actor(states).rsample_with_log_prob()
+    assert draw.shape == (7, 2) and log_prob.shape == (7,) and bool((draw.abs() <= 1.0).all())
+    assert critic(states, draw).shape == (2, 7)
+    assert sum(isinstance(m, torch.nn.Linear) for m in actor.net) == 4  # 3 hidden layers + output
+
+
+def test_transitions_pair_each_state_with_its_successor(episodes):
+    data = cql.transitions(episodes)
+    total = sum(len(ep["actions"]) for ep in episodes)
+    assert all(len(v) == total for v in data.values())
+    first = episodes[0]
+    t = len(first["actions"])
+    np.testing.assert_array_equal(data["next_states"][: t - 1], data["states"][1:t])
+    np.testing.assert_array_equal(data["next_states"][t - 1], first["observations"][-1].ravel())
+    assert data["terminated"].sum() == sum(ep["terminations"].sum() for ep in episodes)
+
+
+def synthetic(n=256, seed=0):
+    """Random states, every dataset action near (0.5, 0), zero reward, episodes that end."""
+    g = np.random.default_rng(seed)
+    states = g.normal(size=(n, 6)).astype(np.float32)
+    actions = np.column_stack([0.5 + 0.05 * g.normal(size=n), 0.05 * g.normal(size=n)]).astype(np.float32)
+    return {"states": states, "actions": actions, "rewards": np.zeros(n, np.float32),
+            "next_states": states, "terminated": np.ones(n, np.float32)}  # fmt: skip
+
+
+def q_gap(learner, data):
+    """Mean Q on the dataset actions minus mean Q on actions far from them (out of distribution)."""
+    s = torch.as_tensor(data["states"])
+    with torch.no_grad():
+        q_data = learner.critic(s, torch.as_tensor(data["actions"])).mean()
+        q_ood = learner.critic(s, torch.tensor([-0.8, 0.8]).expand(len(s), 2)).mean()
+    return float(q_data - q_ood)
+
+
+def test_the_penalty_lowers_q_on_out_of_distribution_actions():
+    data = synthetic()
+    base = dict(updates=300, batch_size=64, hidden=32, layers=2, cql_samples=4, bc_updates=300, device="cpu")
+    conservative, _ = cql.train_cql(data, SIM, cql_config(cql_alpha=5.0, **base), progress=False)
+    plain, _ = cql.train_cql(data, SIM, cql_config(cql_alpha=0.0, **base), progress=False)
+    # With zero rewards and terminal transitions, plain SAC's Q fits 0 everywhere; CQL's
+    # penalty must open a gap in favour of the dataset actions.
+    assert q_gap(conservative, data) > 0.5
+    assert q_gap(conservative, data) > q_gap(plain, data) + 0.5
+
+
+def test_lagrangian_weight_follows_the_penalty_against_the_gap():
+    data = {k: torch.as_tensor(v[:32]) for k, v in synthetic().items()}
+    for gap, direction in ((-100.0, 1), (100.0, -1)):
+        torch.manual_seed(0)
+        learner = cql.CQL(cql_config(lagrange=True, target_action_gap=gap, hidden=16, layers=1, cql_samples=2,
+                                     critic_learning_rate=0.1), 6, 2, 1.0, torch.device("cpu"))  # fmt: skip
+        before = float(learner.alpha().detach())
+        learner.update(data)
+        assert (float(learner.alpha().detach()) - before) * direction > 0
+
+
+def test_targets_move_by_polyak_averaging():
+    data = {k: torch.as_tensor(v[:32]) for k, v in synthetic().items()}
+    torch.manual_seed(0)
+    learner = cql.CQL(cql_config(hidden=16, layers=1, cql_samples=2, tau=0.25), 6, 2, 1.0, torch.device("cpu"))
+    old_target = [p.clone() for p in learner.target.parameters()]
+    learner.update(data)
+    for new, old, online in zip(learner.target.parameters(), old_target, learner.critic.parameters()):
+        torch.testing.assert_close(new, 0.75 * old + 0.25 * online)
+
+
+def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
+    data = cql.transitions(episodes)
+    val = eval_config(split="val", n_episodes=3, batch_size=3)
+    first, history = cql.train_cql(data, SIM, TINY, validation=val, progress=False)
+    second, _ = cql.train_cql(data, SIM, TINY, progress=False)
+    assert history["val_update"] == [TINY.updates] and len(history["critic_loss"]) == TINY.updates
+    for a, b in zip(first.actor.parameters(), second.actor.parameters()):
+        assert torch.equal(a, b)
+    result = evaluate(first.policy(), SIM, eval_config(n_episodes=2, batch_size=2), progress=False)
+    assert result.method == "CQL" and result.summary["episodes"] == 2
+    with pytest.raises(KeyError, match="next_states"):
+        cql.train_cql({"states": data["states"]}, SIM, TINY, progress=False)
