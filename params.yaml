@@ -83,6 +83,26 @@ online:
   eval_episodes: 100
   seed: 0
 
+cql:
+  updates: 100000
+  batch_size: 256
+  hidden: 256
+  layers: 3
+  actor_learning_rate: 0.0001
+  critic_learning_rate: 0.0003
+  gamma: 0.99
+  tau: 0.005
+  cql_alpha: 5.0
+  cql_samples: 10
+  cql_temperature: 1.0
+  lagrange: false
+  target_action_gap: 5.0
+  bc_updates: 10000
+  eval_every: 10000
+  eval_episodes: 100
+  seed: 0
+  device: auto
+
 # Each ablation is OTOFRL with these `online` keys overridden (notebook 03).
 ablations:
   OTOFRL (fixed RTG):
