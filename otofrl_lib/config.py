@@ -304,3 +304,37 @@ class CQLConfig:
 
 def cql_config(values: dict | None = None, **overrides) -> CQLConfig:
     return from_dict(CQLConfig, {**(values or {}), **overrides}, "cql")
+
+
+@dataclass(frozen=True)
+class ValueRLConfig:
+    """CrowdNav's value-network training of LSTM-RL and SARL (Chen et al. 2019, train.config).
+
+    The values are CrowdNav's where the paper says "consistent with the original papers";
+    ``n_envs`` (episodes explored in parallel) is ours.
+    """
+
+    il_episodes: int = positive("ORCA demonstrations for imitation learning (CrowdNav: 3000)", 3000)
+    il_safety_space: float = non_negative("m; the demonstrating ORCA robot's safety space (CrowdNav, invisible robot: 0.15)", 0.15)
+    il_epochs: int = positive("passes over the demonstrations (CrowdNav: 50)", 50)
+    il_learning_rate: float = positive("SGD step size, momentum 0.9, of imitation (CrowdNav: 0.01)", 0.01)
+    rl_learning_rate: float = positive("SGD step size, momentum 0.9, of RL (CrowdNav: 0.001)", 0.001)
+    rl_episodes: int = positive("RL episodes (CrowdNav and the paper's 'Maximum episode': 10^4)", 10_000)
+    train_batches: int = positive("mini-batch updates per explored episode (CrowdNav: 100)", 100)
+    batch_size: int = positive("states per mini-batch (CrowdNav: 100)", 100)
+    capacity: int = positive("replay memory in transitions (CrowdNav: 10^5)", 100_000)
+    target_update_interval: int = positive("episodes between target-network copies (CrowdNav: 50)", 50)
+    epsilon_start: float = _field(0.5, "initial exploration rate (CrowdNav: 0.5)", lambda v: 0 <= v <= 1, "[0, 1]")
+    epsilon_end: float = _field(0.1, "final exploration rate (CrowdNav: 0.1)", lambda v: 0 <= v <= 1, "[0, 1]")
+    epsilon_decay: int = positive("episodes of the linear decay (CrowdNav: 4000)", 4000)
+    gamma: float = _field(0.9, "discount per second at v_pref, exponent dt * v_pref (CrowdNav: 0.9)", lambda v: 0 < v <= 1, "(0, 1]")
+    n_envs: int = positive("episodes explored in parallel, and demonstrations rolled out in parallel", 32)
+    first_scenario: int = non_negative("first training-split scenario index of demonstrations and RL episodes", 200_000)
+    eval_every: int = positive("RL episodes between validation rollouts (learning curve)", 1000)
+    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    seed: int = non_negative("seed of initialisation, sampling and exploration", 0)
+    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
+
+
+def value_rl_config(values: dict | None = None, **overrides) -> ValueRLConfig:
+    return from_dict(ValueRLConfig, {**(values or {}), **overrides}, "value_rl")

@@ -1,0 +1,157 @@
+"""LSTM-RL and SARL: the action set, the lookahead's physics, the greedy choice, the networks, training."""
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from otofrl_lib.config import eval_config, sim_config, value_rl_config
+from otofrl_lib.models.lstm_rl import LSTMRLValue
+from otofrl_lib.models.sarl import SARLValue
+from otofrl_lib.policies.value import ValuePolicy, holonomic_actions, propagate
+from otofrl_lib.sim import crowd, observe, scenarios
+from otofrl_lib.sim.observe import FEATURES
+from otofrl_lib.train import value_rl
+
+SIM = sim_config()
+F = {name: i for i, name in enumerate(FEATURES)}
+STRAIGHT = 1 + 4 * 16  # full speed, heading 0: straight at the goal
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_holonomic_action_set_is_crowdnavs():
+    a = holonomic_actions(1.0)
+    assert a.shape == (81, 2) and np.all(a[0] == 0)
+    speeds = np.linalg.norm(a[1:], axis=1).reshape(5, 16)
+    np.testing.assert_allclose(speeds[:, 0], (np.exp(np.arange(1, 6) / 5) - 1) / (np.e - 1))
+    assert speeds.max() == pytest.approx(1.0)
+    np.testing.assert_allclose(a[STRAIGHT], [1.0, 0.0], atol=1e-12)  # fastest, straight at the goal
+
+
+def mid_episode_states(n=6, steps=5, seed=0):
+    state = crowd.reset(scenarios.scenario_seed("val", np.arange(n)), SIM)
+    g = np.random.default_rng(seed)
+    for _ in range(steps):
+        state, _ = crowd.step(state, g.uniform(-1, 1, (n, 2)), SIM)
+    return state
+
+
+def test_propagate_equals_the_joint_state_of_humans_moving_on_at_constant_velocity():
+    state = mid_episode_states()
+    obs = crowd.observation(state, SIM)
+    actions = holonomic_actions(1.0)[[0, 7, 40, 80]]
+    nxt, _, _ = propagate(obs, actions, SIM)
+    angle = observe.frame_angle(state.robot_position, state.robot_goal)
+    for m, a in enumerate(actions):
+        velocity = observe.to_world(np.broadcast_to(a, (len(obs), 2)), angle)
+        expected = observe.joint_state(state.robot_position + velocity * SIM.time_step, velocity, state.robot_goal,
+                                       state.robot_heading, SIM.robot_radius, SIM.robot_v_pref,
+                                       state.human_position + state.human_velocity * SIM.time_step,
+                                       state.human_velocity, SIM.human_radius)  # fmt: skip
+        np.testing.assert_allclose(nxt[:, m], expected, atol=2e-5)
+
+
+def hand_built(d_goal=2.0, human=(3.0, 3.0), human_velocity=(0.0, 0.0)):
+    """One joint state [1, 1, 13]: goal straight ahead, one human."""
+    row = np.zeros(13, np.float32)
+    row[[F["d_g"], F["v_pref"], F["r"], F["r_i"], F["r_sum"]]] = d_goal, 1.0, 0.3, 0.3, 0.6
+    row[[F["px_i"], F["py_i"]]] = human
+    row[[F["vx_i"], F["vy_i"]]] = human_velocity
+    row[F["d_i"]] = np.hypot(*human)
+    return row[None, None]
+
+
+def test_propagate_rewards_collision_and_success():
+    actions = holonomic_actions(1.0)
+    _, reward, terminal = propagate(hand_built(human=(0.8, 0.0)), actions, SIM)
+    assert reward[0, STRAIGHT] == SIM.collision_penalty and terminal[0, STRAIGHT]  # full speed into the human
+    _, reward, terminal = propagate(hand_built(human=(0.9, 0.0)), actions, SIM)
+    assert reward[0, 0] == 0 and not terminal[0, 0]  # standing still: 0.3 m gap, no discomfort
+    assert reward[0, STRAIGHT] == pytest.approx((0.05 - SIM.discomfort_dist) * SIM.discomfort_factor, abs=1e-6)
+    _, reward, terminal = propagate(hand_built(d_goal=0.5), actions, SIM)
+    assert reward[0, STRAIGHT] == SIM.success_reward and terminal[0, STRAIGHT]
+
+
+class DistanceToGoal(nn.Module):
+    """A stand-in value: the closer to the goal, the better."""
+
+    def __init__(self):
+        super().__init__()
+        self.unused = nn.Parameter(torch.zeros(()))
+
+    def forward(self, states):
+        return -states[:, 0, F["d_g"]]
+
+
+def test_lookahead_picks_the_best_action_on_hand_built_cases():
+    policy = ValuePolicy(DistanceToGoal(), SIM, gamma=0.9)
+    np.testing.assert_allclose(policy.act(hand_built()), [[1.0, 0.0]], atol=1e-6)  # straight at the goal
+    # A human standing right ahead: the full-speed straight move collides, so it is avoided.
+    blocked = hand_built(human=(0.75, 0.0))
+    scores = policy.scores(blocked)
+    assert scores[0, STRAIGHT] == pytest.approx(SIM.collision_penalty)  # terminal: no value added
+    assert not np.allclose(policy.act(blocked), [[1.0, 0.0]])
+    assert scores[0].argmax() == np.argmax(scores[0])
+
+
+def test_sarl_and_lstm_rl_values_ignore_the_order_of_the_humans():
+    obs = crowd.observation(mid_episode_states(n=4), SIM)
+    states = torch.as_tensor(obs)
+    shuffled = states[:, torch.tensor([3, 0, 4, 1, 2])]
+    torch.manual_seed(0)
+    for net in (SARLValue(), LSTMRLValue()):
+        torch.testing.assert_close(net(states), net(shuffled), rtol=1e-5, atol=1e-6)
+        assert net(states).shape == (4,)
+    sarl = SARLValue()
+    assert [m.out_features for m in sarl.mlp3 if isinstance(m, nn.Linear)] == [150, 100, 100, 1]
+    weights = sarl.attention_weights(states)
+    torch.testing.assert_close(weights.sum(1), torch.ones(4))
+
+
+def test_lstm_rl_reads_the_closest_human_last():
+    seen = []
+    net = LSTMRLValue()
+    net.lstm.register_forward_hook(lambda module, inputs, output: seen.append(inputs[0]))
+    obs = torch.as_tensor(crowd.observation(mid_episode_states(n=3), SIM))
+    net(obs)
+    distance = seen[0][..., F["d_i"]]
+    assert torch.all(distance[:, :-1] >= distance[:, 1:])
+
+
+def test_discounted_values_epsilon_and_replay_memory():
+    np.testing.assert_allclose(value_rl.discounted_values(np.array([0.0, -0.1, 1.0]), 0.5), [0.2, 0.4, 1.0])
+    cfg = value_rl_config(epsilon_start=0.5, epsilon_end=0.1, epsilon_decay=100)
+    assert value_rl.epsilon(cfg, 0) == 0.5 and value_rl.epsilon(cfg, 50) == pytest.approx(0.3)
+    assert value_rl.epsilon(cfg, 500) == 0.1
+    memory = value_rl.ReplayMemory(5, (1, 13))
+    obs = np.arange(4 * 13, dtype=np.float32).reshape(4, 1, 13)
+    episode = {"observations": obs, "rewards": np.array([0.0, 0.0, 1.0]), "terminations": np.array([0, 0, 1], bool)}
+    memory.push_episodes([episode, episode])
+    assert memory.size == 5 and memory.cursor == 1
+    np.testing.assert_array_equal(memory.terminal, [1, 0, 1, 0, 0])  # the oldest step was overwritten
+    np.testing.assert_array_equal(memory.next_states[2], obs[3])
+
+
+TINY = value_rl_config(il_episodes=4, il_epochs=3, rl_episodes=4, n_envs=2, train_batches=2, batch_size=16,
+                       target_update_interval=2, eval_every=2, eval_episodes=2, device="cpu")  # fmt: skip
+
+
+@pytest.mark.parametrize("method", ["SARL", "LSTM-RL"])
+def test_training_runs_end_to_end_and_is_deterministic(method):
+    val = eval_config(split="val", n_episodes=2, batch_size=2)
+    value, history = value_rl.train_value_rl(method, SIM, TINY, validation=val, progress=False)
+    again, _ = value_rl.train_value_rl(method, SIM, TINY, progress=False)
+    assert history["episodes"] == [2, 4] and history["val_episode"] == [0, 2, 4]
+    assert len(history["il_loss"]) == 3 and history["il_loss"][-1] < history["il_loss"][0]
+    assert history["transitions_consumed"] > 4 and history["epsilon"] == [0.5, pytest.approx(0.5 - 0.4 * 2 / 4000)]
+    for a, b in zip(value.parameters(), again.parameters()):
+        assert torch.equal(a, b)
+    with pytest.raises(ValueError, match="allowed"):
+        value_rl.build_value("DQN")
