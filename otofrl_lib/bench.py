@@ -6,8 +6,14 @@ the same run on the same scenarios: plain Python advancing one environment at a 
 CrowdNav does (a persistent RVO2 simulator per agent; per-human scalar collision check,
 reward, goal renewal and robot-frame rotation). It says what batching buys over the loop
 it replaces. The reference uses ``math`` where CrowdNav uses ``np.linalg.norm``, so if
-anything it is faster than CrowdNav. The last line of stdout is one JSON object; progress
-bars go to stderr; nothing asserts on timings.
+anything it is faster than CrowdNav.
+
+``train``: DT, RTGP and CQL updates per second, and the DT's evaluation throughput.
+``lookahead``: decisions per second of SARL's and LSTM-RL's 81-action lookahead, batched
+against one action at a time (CrowdNav's loop), with a check that both choose alike.
+
+The last line of stdout is one JSON object; progress bars go to stderr; nothing asserts on
+timings.
 """
 
 from __future__ import annotations
@@ -250,18 +256,88 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     start = time.perf_counter()
     result = evaluate(policy, sim_cfg, config.eval_config(n_episodes=eval_episodes, batch_size=eval_episodes))
     seconds = time.perf_counter() - start
+    rates["cql"] = _cql_updates_per_s(steps, warmup)
     out = {
         "benchmark": "train", "device": str(device), "batch_size": batch_size, "torch_threads": torch.get_num_threads(),
         "dt_updates_per_s": rates["dt"]["updates_per_s"], "rtgp_updates_per_s": rates["rtgp"]["updates_per_s"],
+        "cql_updates_per_s": rates["cql"]["updates_per_s"],
         "updates": rates, "eval_episodes": eval_episodes, "eval_seconds": seconds,
         "eval_episodes_per_s": eval_episodes / seconds, "eval_env_steps_per_s": result.summary["transitions"] / seconds,
     }  # fmt: skip
     print(f"DT   {out['dt_updates_per_s']:.2f} updates/s, RTGP {out['rtgp_updates_per_s']:.2f} updates/s "
-          f"(batch {batch_size}, {device}); evaluation {out['eval_episodes_per_s']:.1f} episodes/s")  # fmt: skip
+          f"(batch {batch_size}, {device}), CQL {out['cql_updates_per_s']:.2f} updates/s; "
+          f"evaluation {out['eval_episodes_per_s']:.1f} episodes/s")  # fmt: skip
     return out
 
 
-BENCHMARKS = {"sim": sim, "train": train}
+def _cql_updates_per_s(steps: int, warmup: int) -> dict:
+    """CQL updates per second at the ``cql`` section's sizes on random transitions."""
+    import torch
+
+    from otofrl_lib.train import cql
+
+    cql_cfg = config.cql_config()
+    device = cql.resolve_device(cql_cfg.device)
+    learner = cql.CQL(cql_cfg, 65, 2, 1.0, device)
+    rng = torch.Generator().manual_seed(0)
+    b = cql_cfg.batch_size
+    batch = {"states": torch.randn(b, 65, generator=rng), "actions": torch.rand(b, 2, generator=rng) * 2 - 1,
+             "rewards": torch.zeros(b), "next_states": torch.randn(b, 65, generator=rng), "terminated": torch.zeros(b)}
+    batch = {k: v.to(device) for k, v in batch.items()}  # fmt: skip
+
+    def run(count):
+        for _ in range(count):
+            learner.update(batch)
+
+    timing = _timed(run, steps, warmup, min_seconds=0.0)
+    return {"updates_per_s": timing["steps"] / timing["seconds"], **timing}
+
+
+def lookahead(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
+    """SARL's and LSTM-RL's one-step lookahead: all B x 81 candidates in one forward pass,
+    against the reference CrowdNav runs (per environment, per action: propagate one state,
+    evaluate it alone), timed in the same run; decisions per second."""
+    import torch
+
+    from otofrl_lib.policies.value import ValuePolicy, propagate
+    from otofrl_lib.train.value_rl import VALUE_NETWORKS
+
+    sim_cfg = config.sim_config()
+    b = batch_sizes[0]
+    state = crowd.reset(scenarios.scenario_seed("val", np.arange(b)), sim_cfg)
+    obs = crowd.observation(state, sim_cfg)
+    out = {"benchmark": "lookahead", "batch_size": b, "torch_threads": torch.get_num_threads(), "methods": {}}
+    for method, network in VALUE_NETWORKS.items():
+        torch.manual_seed(0)
+        policy = ValuePolicy(network().eval(), sim_cfg, gamma=0.9)
+        batched = _timed(lambda n: [policy.act(obs) for _ in range(n)], steps, warmup, min_seconds)
+
+        choices = []
+
+        @torch.no_grad()
+        def one_at_a_time(n, policy=policy):
+            for _ in range(n):
+                choices.clear()
+                for env in range(b):
+                    scores = []
+                    for action in policy.actions:
+                        nxt, reward, terminal = propagate(obs[env : env + 1], action[None], sim_cfg)
+                        value = float(policy.value(torch.as_tensor(nxt[0])))
+                        scores.append(reward[0, 0] + policy.discount * (0.0 if terminal[0, 0] else value))
+                    choices.append(int(np.argmax(scores)))
+
+        reference = _timed(one_at_a_time, 1, 0, 0.0)
+        rates = {"batched_decisions_per_s": b * batched["steps"] / batched["seconds"],
+                 "reference_decisions_per_s": b * reference["steps"] / reference["seconds"],
+                 "same_choices": bool(np.array_equal(choices, policy.scores(obs).argmax(axis=1)))}  # fmt: skip
+        rates["ratio"] = rates["batched_decisions_per_s"] / rates["reference_decisions_per_s"]
+        out["methods"][method] = rates
+        print(f"{method:8} batched {rates['batched_decisions_per_s']:,.0f} decisions/s, one action at a time "
+              f"{rates['reference_decisions_per_s']:,.0f}: ratio {rates['ratio']:.0f}")
+    return out
+
+
+BENCHMARKS = {"sim": sim, "train": train, "lookahead": lookahead}
 
 
 def main(argv=None) -> dict:

@@ -60,6 +60,14 @@ def test_reference_env_follows_the_batched_simulator():
 
 def test_train_benchmark_reports_rates(capsys):
     result = bench.main(["train", "--batch-sizes", "4", "--steps", "1", "--warmup", "0", "--eval-episodes", "6"])
-    assert result["dt_updates_per_s"] > 0 and result["rtgp_updates_per_s"] > 0
+    assert result["dt_updates_per_s"] > 0 and result["rtgp_updates_per_s"] > 0 and result["cql_updates_per_s"] > 0
     assert result["eval_episodes"] == 6 and result["eval_episodes_per_s"] > 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "train"
+
+
+def test_lookahead_benchmark_matches_the_one_at_a_time_reference(capsys):
+    result = bench.main(["lookahead", "--batch-sizes", "2", "--steps", "1", "--warmup", "0"])
+    assert set(result["methods"]) == {"SARL", "LSTM-RL"}
+    for rates in result["methods"].values():
+        assert rates["same_choices"] and rates["ratio"] > 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "lookahead"
