@@ -155,3 +155,61 @@ stages:
     plots:
       - figures/baseline_curves_cql.png:
           cache: false
+  lstm_rl:
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/04_baselines.ipynb data/executed/04_baselines_lstm_rl.ipynb
+      -f params.yaml -p output_root . -p baseline LSTM-RL
+    deps:
+      - notebooks/04_baselines.ipynb
+      - otofrl_lib/config.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - value_rl
+      - evaluation
+    outs:
+      - data/checkpoints/baselines/lstm_rl.pt
+      - data/executed/04_baselines_lstm_rl.ipynb
+    metrics:
+      - data/metrics/lstm_rl.json:
+          cache: false
+      - data/metrics/lstm_rl_training.json:
+          cache: false
+    plots:
+      - figures/baseline_curves_lstm_rl.png:
+          cache: false
+  sarl:
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/04_baselines.ipynb data/executed/04_baselines_sarl.ipynb
+      -f params.yaml -p output_root . -p baseline SARL
+    deps:
+      - notebooks/04_baselines.ipynb
+      - otofrl_lib/config.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - value_rl
+      - evaluation
+    outs:
+      - data/checkpoints/baselines/sarl.pt
+      - data/executed/04_baselines_sarl.ipynb
+    metrics:
+      - data/metrics/sarl.json:
+          cache: false
+      - data/metrics/sarl_training.json:
+          cache: false
+    plots:
+      - figures/baseline_curves_sarl.png:
+          cache: false

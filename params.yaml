@@ -103,6 +103,29 @@ cql:
   seed: 0
   device: auto
 
+# LSTM-RL and SARL, as CrowdNav's train.config.
+value_rl:
+  il_episodes: 3000
+  il_safety_space: 0.15
+  il_epochs: 50
+  il_learning_rate: 0.01
+  rl_learning_rate: 0.001
+  rl_episodes: 10000
+  train_batches: 100
+  batch_size: 100
+  capacity: 100000
+  target_update_interval: 50
+  epsilon_start: 0.5
+  epsilon_end: 0.1
+  epsilon_decay: 4000
+  gamma: 0.9
+  n_envs: 32
+  first_scenario: 200000
+  eval_every: 1000
+  eval_episodes: 100
+  seed: 0
+  device: auto
+
 # Each ablation is OTOFRL with these `online` keys overridden (notebook 03).
 ablations:
   OTOFRL (fixed RTG):
