@@ -332,8 +332,8 @@ def lookahead(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
                  "same_choices": bool(np.array_equal(choices, policy.scores(obs).argmax(axis=1)))}  # fmt: skip
         rates["ratio"] = rates["batched_decisions_per_s"] / rates["reference_decisions_per_s"]
         out["methods"][method] = rates
-        print(f"{method:8} batched {rates['batched_decisions_per_s']:,.0f} decisions/s, one action at a time "
-              f"{rates['reference_decisions_per_s']:,.0f}: ratio {rates['ratio']:.0f}")
+        print(f"{method:8} batched {rates['batched_decisions_per_s']:,.1f} decisions/s, one action at a time "
+              f"{rates['reference_decisions_per_s']:,.2f}: ratio {rates['ratio']:.0f}")
     return out
 
 
