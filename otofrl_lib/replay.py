@@ -60,7 +60,7 @@ class EpisodeSource:
         last = lengths - 1
         rows = np.arange(len(lengths))
         self.returns = windows.returns_to_go[:, 0].astype(np.float64)  # G_0 [E]
-        self.success = (rewards[rows, last] > 0) & (last >= 0)  # [E]; only reaching the goal pays > 0
+        self.success = rewards[rows, last] > 0  # [E]; only reaching the goal pays > 0
         self.risk = np.count_nonzero((rewards < 0) & mask, axis=1) / np.maximum(lengths, 1)  # [E]
         self.errors = errors.astype(np.float64)  # [E], RTGP |R̂ - G| at the latest replay
 
