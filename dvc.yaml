@@ -213,3 +213,32 @@ stages:
     plots:
       - figures/baseline_curves_sarl.png:
           cache: false
+  ds_rnn:
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/04_baselines.ipynb data/executed/04_baselines_ds_rnn.ipynb
+      -f params.yaml -p output_root . -p baseline DS-RNN
+    deps:
+      - notebooks/04_baselines.ipynb
+      - otofrl_lib/config.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - ppo
+      - evaluation
+    outs:
+      - data/checkpoints/baselines/ds_rnn.pt
+      - data/executed/04_baselines_ds_rnn.ipynb
+    metrics:
+      - data/metrics/ds_rnn.json:
+          cache: false
+      - data/metrics/ds_rnn_training.json:
+          cache: false
+    plots:
+      - figures/baseline_curves_ds_rnn.png:
+          cache: false

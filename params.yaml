@@ -126,6 +126,26 @@ value_rl:
   seed: 0
   device: auto
 
+# DS-RNN's PPO (the authors' a2c-ppo-acktr settings; the budget is what a CPU affords, see README).
+ppo:
+  total_steps: 2000000
+  n_envs: 16
+  n_steps: 30
+  epochs: 5
+  minibatches: 2
+  clip: 0.2
+  value_coef: 0.5
+  entropy_coef: 0.0
+  learning_rate: 0.00004
+  grad_clip: 0.5
+  gamma: 0.99
+  gae_lambda: 0.95
+  first_scenario: 300000
+  eval_every: 200
+  eval_episodes: 100
+  seed: 0
+  device: auto
+
 # Each ablation is OTOFRL with these `online` keys overridden (notebook 03).
 ablations:
   OTOFRL (fixed RTG):

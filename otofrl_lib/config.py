@@ -338,3 +338,35 @@ class ValueRLConfig:
 
 def value_rl_config(values: dict | None = None, **overrides) -> ValueRLConfig:
     return from_dict(ValueRLConfig, {**(values or {}), **overrides}, "value_rl")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """DS-RNN's PPO (Liu et al. 2021; their a2c-ppo-acktr settings) on the batched environment."""
+
+    total_steps: int = positive("environment steps of training (the authors: 10^7; see README)", 2_000_000)
+    n_envs: int = positive("environments stepped in parallel (the authors: 12 processes)", 16)
+    n_steps: int = positive("steps per environment and rollout, the recurrent sequence length (the authors: 30)", 30)
+    epochs: int = positive("passes over each rollout (the authors: 5)", 5)
+    minibatches: int = positive("mini-batches per pass, split by environment (the authors: 2)", 2)
+    clip: float = positive("PPO ratio clip epsilon (the authors: 0.2)", 0.2)
+    value_coef: float = non_negative("weight of the value loss (the authors: 0.5)", 0.5)
+    entropy_coef: float = non_negative("weight of the entropy bonus (the authors: 0)", 0.0)
+    learning_rate: float = positive("Adam step size, eps 1e-5 (the authors: 4e-5)", 4e-5)
+    grad_clip: float = positive("gradient-norm clip (the authors: 0.5)", 0.5)
+    gamma: float = _field(0.99, "discount per step (the authors and the paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
+    gae_lambda: float = _field(0.95, "GAE lambda (the authors: 0.95)", lambda v: 0 <= v <= 1, "[0, 1]")
+    first_scenario: int = non_negative("first training-split scenario index played", 300_000)
+    eval_every: int = positive("updates between validation rollouts (learning curve)", 200)
+    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    seed: int = non_negative("seed of initialisation, sampling and mini-batches", 0)
+    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
+
+    def check(self, section: str) -> None:
+        if self.n_envs % self.minibatches:
+            raise ConfigError(f"{section}.n_envs = {self.n_envs} is not divisible by {section}.minibatches = "
+                              f"{self.minibatches}")  # fmt: skip
+
+
+def ppo_config(values: dict | None = None, **overrides) -> PPOConfig:
+    return from_dict(PPOConfig, {**(values or {}), **overrides}, "ppo")

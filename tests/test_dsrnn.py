@@ -1,0 +1,117 @@
+"""DS-RNN and its PPO: shapes, order of the humans, resets, GAE, the clipped objective, replay, a run."""
+
+import numpy as np
+import pytest
+import torch
+
+from otofrl_lib.config import ConfigError, eval_config, ppo_config, sim_config
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.models.dsrnn import DSRNN
+from otofrl_lib.sim import crowd, scenarios
+from otofrl_lib.train import ppo
+
+SIM = sim_config()
+TINY = ppo_config(total_steps=48, n_envs=4, n_steps=6, epochs=2, minibatches=2, eval_every=1, eval_episodes=2,
+                  device="cpu")  # fmt: skip
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def observations(n=3):
+    state = crowd.reset(scenarios.scenario_seed("val", np.arange(n)), SIM)
+    state, _ = crowd.step(state, np.full((n, 2), 0.5), SIM)
+    return torch.as_tensor(crowd.observation(state, SIM))
+
+
+def test_shapes_and_the_order_of_the_humans():
+    torch.manual_seed(0)
+    model = DSRNN()
+    obs = observations()
+    hidden = model.initial_hidden(3, SIM.n_humans)
+    mean, value, new = model(obs, hidden, torch.ones(3))
+    assert mean.shape == (3, 2) and value.shape == (3,) and new["spatial"].shape == (3, SIM.n_humans, 256)
+    order = torch.tensor([2, 4, 0, 1, 3])
+    # Two steps, so the recurrent spatial states are non-trivial and must follow their humans.
+    mean2, value2, _ = model(obs, new, torch.ones(3))
+    shuffled = {**new, "spatial": new["spatial"][:, order]}
+    mean2_s, value2_s, _ = model(obs[:, order], shuffled, torch.ones(3))
+    torch.testing.assert_close(mean2, mean2_s, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(value2, value2_s, rtol=1e-5, atol=1e-6)
+
+
+def test_a_zero_mask_resets_the_recurrent_state():
+    torch.manual_seed(0)
+    model = DSRNN()
+    obs = observations()
+    _, _, carried = model(obs, model.initial_hidden(3, SIM.n_humans), torch.ones(3))
+    masks = torch.tensor([0.0, 1.0, 0.0])
+    mean, _, _ = model(obs, carried, masks)
+    fresh, _, _ = model(obs, model.initial_hidden(3, SIM.n_humans), torch.ones(3))
+    torch.testing.assert_close(mean[[0, 2]], fresh[[0, 2]])
+    assert not torch.allclose(mean[1], fresh[1])
+
+
+def test_gae_on_a_hand_built_sequence():
+    rewards = np.array([[1.0], [0.0], [2.0], [0.5]])
+    values = np.array([[0.5], [0.4], [0.3], [0.2], [9.0]])
+    terminated = np.array([[False], [True], [False], [False]])
+    truncated = np.array([[False], [False], [False], [True]])
+    adv, ret = ppo.gae(rewards, values, terminated, truncated, gamma=0.9, lam=0.5)
+    d0 = 1.0 + 0.9 * 0.4 - 0.5
+    d1 = 0.0 - 0.4  # terminal: no bootstrap
+    d2 = 2.0 + 0.9 * 0.2 - 0.3
+    np.testing.assert_allclose(adv[:, 0], [d0 + 0.45 * d1, d1, d2, 0.0])  # time-limit cut: advantage 0
+    np.testing.assert_allclose(ret[:, 0], adv[:, 0] + values[:-1, 0])
+
+
+def test_the_clipped_objective_stops_at_the_clip():
+    model = DSRNN()
+    mean = torch.zeros(1, 4, 2)
+    actions = torch.zeros(1, 4, 2)
+    new_log_prob = model.distribution(mean).log_prob(actions).sum(-1)  # [1, 4]
+    ratios = torch.tensor([[1.5, 0.5, 0.5, 1.1]])
+    advantages = torch.tensor([[1.0, 1.0, -1.0, 1.0]])
+    b = {"actions": actions, "log_prob": new_log_prob.detach() - ratios.log(), "advantages": advantages,
+         "values": torch.zeros(1, 4), "returns": torch.tensor([[1.0, 1.0, 1.0, 1.0]])}  # fmt: skip
+    cfg = ppo_config(clip=0.2)
+    losses = ppo.ppo_losses(model, mean, torch.tensor([[0.5, 0.1, 0.0, 0.0]]), b, cfg)
+    # min(r A, clip(r) A): 1.2 (clipped above), 0.5 (unclipped below, A > 0), -0.8 (clipped, A < 0), 1.1
+    assert float(losses["policy"].detach()) == pytest.approx(-(1.2 + 0.5 - 0.8 + 1.1) / 4)
+    # Clipped value: the prediction 0.5 moves at most 0.2 from the old 0, so its error counts as max(0.25, 0.64).
+    assert float(losses["value"]) == pytest.approx(0.5 * (0.64 + 0.81 + 1.0 + 1.0) / 4)
+
+
+def test_the_update_replays_the_sequences_the_collector_saw():
+    torch.manual_seed(0)
+    model = DSRNN()
+    cfg = ppo_config(n_envs=4, n_steps=12, minibatches=2, device="cpu")
+    rollout = ppo.Collector(model, SIM, cfg).collect()
+    assert (rollout.masks == 0).any(axis=0).all()  # every env started an episode at t = 0
+    hidden = {k: v.clone() for k, v in rollout.hidden.items()}
+    with torch.no_grad():
+        for t in range(cfg.n_steps):
+            obs, masks = torch.as_tensor(rollout.obs[t]), torch.as_tensor(rollout.masks[t])
+            mean, value, hidden = model(obs, hidden, masks)
+            log_prob = model.distribution(mean).log_prob(torch.as_tensor(rollout.actions[t])).sum(-1)
+            np.testing.assert_allclose(log_prob.numpy(), rollout.log_prob[t], rtol=1e-5, atol=1e-5)
+            np.testing.assert_allclose(value.numpy(), rollout.values[t], rtol=1e-5, atol=1e-5)
+
+
+def test_a_short_run_is_deterministic_and_yields_a_policy():
+    val = eval_config(split="val", n_episodes=2, batch_size=2)
+    model, history = ppo.train_ppo(SIM, TINY, validation=val, progress=False)
+    again, _ = ppo.train_ppo(SIM, TINY, progress=False)
+    assert history["update"] == [1, 2] and history["steps"] == [24, 48] and history["val_update"] == [1, 2]
+    for a, b in zip(model.parameters(), again.parameters()):
+        assert torch.equal(a, b)
+    result = evaluate(ppo.RecurrentPolicy(model, SIM.n_humans), SIM, eval_config(n_episodes=3, batch_size=2),
+                      progress=False)  # fmt: skip
+    assert result.method == "DS-RNN" and result.summary["episodes"] == 3
+    with pytest.raises(ConfigError, match="not divisible"):
+        ppo_config(n_envs=5, minibatches=2)
