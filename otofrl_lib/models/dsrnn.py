@@ -12,7 +12,7 @@ A spatio-temporal graph around the robot, unrolled one step at a time:
 - actor and critic: two Tanh layers of 256 each; a Gaussian policy (linear mean, state-free
   log-std) and a linear value.
 
-Sizes and the orthogonal initialisation are the authors'. Inputs come from our robot-centric
+Sizes and initialisation are the authors'. Inputs come from our robot-centric
 joint state [B, N, 13] (the state every method sees, eqs. 1-3): the robot node is
 [d_g, v_pref, theta, r] (the goal lies at (d_g, 0) in this frame), the temporal edge the robot's
 velocity, a spatial edge the human's position relative to the robot. The authors use world
@@ -64,27 +64,29 @@ class DSRNN(nn.Module):
     def __init__(self, cfg: DSRNNConfig = DSRNNConfig()):
         super().__init__()
         self.cfg = cfg
-        relu_gain = math.sqrt(2)
-        self.temporal_embed = _orthogonal(nn.Linear(2, cfg.edge_embedding), relu_gain)
+        # The authors' initialisation: PyTorch's default for the embeddings, the attention and the
+        # node read-out; orthogonal weights and zero biases for the GRUs, gain sqrt(2) for the
+        # actor-critic layers, gain 1 for the value and the Gaussian mean (a2c-ppo-acktr).
+        self.temporal_embed = nn.Linear(2, cfg.edge_embedding)
         self.temporal_gru = _orthogonal(nn.GRUCell(cfg.edge_embedding, cfg.edge_hidden))
-        self.spatial_embed = _orthogonal(nn.Linear(2, cfg.edge_embedding), relu_gain)
+        self.spatial_embed = nn.Linear(2, cfg.edge_embedding)
         self.spatial_gru = _orthogonal(nn.GRUCell(cfg.edge_embedding, cfg.edge_hidden))
-        self.attention_temporal = _orthogonal(nn.Linear(cfg.edge_hidden, cfg.attention))
-        self.attention_spatial = _orthogonal(nn.Linear(cfg.edge_hidden, cfg.attention))
-        self.node_embed = _orthogonal(nn.Linear(len(ROBOT_NODE), cfg.node_embedding), relu_gain)
-        self.edges_embed = _orthogonal(nn.Linear(2 * cfg.edge_hidden, cfg.node_embedding), relu_gain)
+        self.attention_temporal = nn.Linear(cfg.edge_hidden, cfg.attention)
+        self.attention_spatial = nn.Linear(cfg.edge_hidden, cfg.attention)
+        self.node_embed = nn.Linear(len(ROBOT_NODE), cfg.node_embedding)
+        self.edges_embed = nn.Linear(2 * cfg.edge_hidden, cfg.node_embedding)
         self.node_gru = _orthogonal(nn.GRUCell(2 * cfg.node_embedding, cfg.node_hidden))
-        self.node_out = _orthogonal(nn.Linear(cfg.node_hidden, cfg.node_output))
-        tanh_gain = math.sqrt(2)  # the authors' init for the heads
+        self.node_out = nn.Linear(cfg.node_hidden, cfg.node_output)
 
         def head():
-            return nn.Sequential(_orthogonal(nn.Linear(cfg.node_output, cfg.head_hidden), tanh_gain), nn.Tanh(),
-                                 _orthogonal(nn.Linear(cfg.head_hidden, cfg.head_hidden), tanh_gain), nn.Tanh())
+            gain = math.sqrt(2)
+            return nn.Sequential(_orthogonal(nn.Linear(cfg.node_output, cfg.head_hidden), gain), nn.Tanh(),
+                                 _orthogonal(nn.Linear(cfg.head_hidden, cfg.head_hidden), gain), nn.Tanh())
 
         self.actor, self.critic = head(), head()
         self.value_out = _orthogonal(nn.Linear(cfg.head_hidden, 1))
-        self.mean_out = _orthogonal(nn.Linear(cfg.head_hidden, cfg.act_dim), 0.01)  # a2c-ppo's Gaussian head
-        self.log_std = nn.Parameter(torch.zeros(cfg.act_dim))
+        self.mean_out = _orthogonal(nn.Linear(cfg.head_hidden, cfg.act_dim))
+        self.log_std = nn.Parameter(torch.zeros(cfg.act_dim))  # state-independent, starts at std 1
 
     def initial_hidden(self, batch: int, n_humans: int, device=None) -> dict[str, torch.Tensor]:
         c = self.cfg
