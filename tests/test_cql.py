@@ -14,12 +14,7 @@ SIM = sim_config()
 TINY = cql_config(updates=4, batch_size=16, hidden=32, layers=2, cql_samples=4, bc_updates=2, device="cpu")
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 @pytest.fixture(scope="module")

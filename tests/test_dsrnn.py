@@ -15,12 +15,7 @@ TINY = ppo_config(total_steps=48, n_envs=4, n_steps=6, epochs=2, minibatches=2, 
                   device="cpu")  # fmt: skip
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def observations(n=3):

@@ -11,13 +11,7 @@ TINY = DTConfig(n_humans=2, hidden=32, n_layers=2, n_heads=2, context=6, max_tim
 K, B = TINY.context, 3
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tensors this small run fastest on one thread (and unhurt by other jobs on the cores)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def _model(cfg=TINY, seed=0):

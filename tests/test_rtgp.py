@@ -10,13 +10,7 @@ TINY = RTGPConfig(n_humans=N, hidden=32, n_heads=2, max_timestep=32, context=K)
 D_I = TINY.sort_feature  # index of the distance-to-human feature
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """These tensors are tiny: one thread is fastest, and stays fast when other jobs share the cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def _inputs(b: int, k: int = K, seed: int = 0):

@@ -18,12 +18,7 @@ F = {name: i for i, name in enumerate(FEATURES)}
 STRAIGHT = 1 + 4 * 16  # full speed, heading 0: straight at the goal
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def test_holonomic_action_set_is_crowdnavs():

@@ -183,9 +183,14 @@ class DecisionTransformer(nn.Module):
     ) -> torch.Tensor:  # [B, 2] action for the current step
         """The action at the current (last) step; the caller chooses train/eval mode (dropout)."""
         pred = self.forward(states, actions, returns_to_go, timesteps, mask)  # [B, K, 2]
+        self._require_current_step(mask)
+        return pred[:, -1]
+
+    @staticmethod
+    def _require_current_step(mask: torch.Tensor) -> None:  # [B, K] bool
+        """Acting reads the last position, so it must hold the current (real) step."""
         if not bool(mask[:, -1].all()):
             raise ValueError("mask[:, -1] must be True: the current step is the last position (left padding)")
-        return pred[:, -1]
 
     @staticmethod
     def _attention_mask(mask: torch.Tensor) -> torch.Tensor:  # [B, K] bool -> [B, 1, 3K, 3K] bool

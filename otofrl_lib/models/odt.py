@@ -179,8 +179,7 @@ class OnlineDecisionTransformer(DecisionTransformer):
     ) -> torch.Tensor:  # [B, 2] exploration action for the current step
         """A draw from pi at the current (last) step; the caller chooses train/eval mode."""
         dist = self.distribution(states, actions, returns_to_go, timesteps, mask)  # over [B, K, 2]
-        if not bool(mask[:, -1].all()):
-            raise ValueError("mask[:, -1] must be True: the current step is the last position (left padding)")
+        self._require_current_step(mask)
         return SquashedGaussian(dist.mean[:, -1], dist.log_std[:, -1], dist.v_max).rsample(generator)
 
 
