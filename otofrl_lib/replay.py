@@ -95,28 +95,30 @@ class OnlineBuffer:
             raise ValueError(f"replay capacity = {capacity}: must be >= 1 transition")
         self.capacity, self.context, self.gamma, self.horizon = capacity, context, gamma, horizon
         self.episodes: deque[dict] = deque()
-        self.errors: deque[float] = deque()
         self.n_transitions = 0
         self.source: EpisodeSource | None = None
 
     def add(self, episodes: list[dict], errors: np.ndarray) -> None:
-        """Append episodes (with their initial errors), evict the oldest, rebuild the windows."""
-        for ep, err in zip(episodes, errors, strict=True):
-            if len(ep["actions"]) > self.capacity:
-                raise ValueError(f"an episode of {len(ep['actions'])} steps exceeds the capacity {self.capacity}")
+        """Append episodes (with their initial errors), evict the oldest, rebuild the windows.
+
+        The kept episodes carry over the errors their source holds (refreshed by replays).
+        """
+        if len(errors) != len(episodes):
+            raise ValueError(f"{len(episodes)} episodes given with {len(errors)} initial errors")
+        too_long = [len(ep["actions"]) for ep in episodes if len(ep["actions"]) > self.capacity]
+        if too_long:
+            raise ValueError(f"an episode of {too_long[0]} steps exceeds the capacity {self.capacity}")
+        kept_errors = self.source.errors if self.source is not None else np.zeros(0)
+        all_errors = np.concatenate((kept_errors, np.asarray(errors, dtype=np.float64)))
+        for ep in episodes:
             self.episodes.append(ep)
-            self.errors.append(float(err))
             self.n_transitions += len(ep["actions"])
+        evicted = 0
         while self.n_transitions > self.capacity:
             self.n_transitions -= len(self.episodes.popleft()["actions"])
-            self.errors.popleft()
+            evicted += 1
         self.source = EpisodeSource(_windows(list(self.episodes), self.context, self.gamma, self.horizon),
-                                    np.array(self.errors))  # fmt: skip
-
-    def store_errors(self) -> None:
-        """Write the source's refreshed errors back, so they survive the next rebuild."""
-        if self.source is not None:
-            self.errors = deque(self.source.errors.tolist())
+                                    all_errors[evicted:])  # fmt: skip
 
 
 @dataclass
@@ -171,7 +173,6 @@ class HybridReplay:
             rows = picks.source == tag
             if source is not None and rows.any():
                 source.errors[picks.episode[rows]] = errors[rows]
-        self.online.store_errors()
 
     def largest_error(self) -> float:
         """The error new episodes start with (novel = uncertain); 1 before any is known."""

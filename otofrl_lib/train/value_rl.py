@@ -26,6 +26,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, SimConfig, ValueRLConfig
+from otofrl_lib.data.windows import returns_to_go
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.lstm_rl import LSTMRLValue
 from otofrl_lib.models.sarl import SARLValue
@@ -50,13 +51,9 @@ def discount_per_step(cfg: ValueRLConfig, sim: SimConfig) -> float:
 
 
 def discounted_values(rewards: np.ndarray, gamma_bar: float) -> np.ndarray:
-    """V_t = sum_{k >= t} gamma_bar^(k - t) r_k of one episode's rewards [T]."""
-    values = np.zeros(len(rewards))
-    running = 0.0
-    for t in range(len(rewards) - 1, -1, -1):
-        running = rewards[t] + gamma_bar * running
-        values[t] = running
-    return values
+    """V_t = sum_{k >= t} gamma_bar^(k - t) r_k of one episode's rewards [T] (the DT's returns-to-go)."""
+    rewards = np.asarray(rewards, dtype=np.float64)[None]  # [1, T]
+    return returns_to_go(rewards, np.ones(rewards.shape, dtype=bool), gamma_bar)[0]
 
 
 class ReplayMemory:
