@@ -52,18 +52,6 @@ def _timed(run, steps: int | None, warmup: int, min_seconds: float) -> dict:
     return {"steps": steps, "seconds": time.perf_counter() - start}
 
 
-def _autoreset(state: crowd.CrowdState, done: np.ndarray, next_index: int, cfg) -> tuple[crowd.CrowdState, int]:
-    """Finished environments start the next training scenarios.
-
-    Only finished rows are reset (a reset of all 1024 costs about three steps).
-    """
-    n_done = int(done.sum())
-    if n_done == 0:
-        return state, next_index
-    fresh = crowd.reset(scenarios.scenario_seed("train", np.arange(next_index, next_index + n_done)), cfg)
-    return state.put_rows(np.flatnonzero(done), fresh), next_index + n_done
-
-
 def _time_batched(batch_size: int, steps, warmup: int, min_seconds: float, cfg) -> dict:
     policy = OrcaPolicy()
     state = crowd.reset(scenarios.scenario_seed("train", np.arange(batch_size)), cfg)
@@ -74,7 +62,7 @@ def _time_batched(batch_size: int, steps, warmup: int, min_seconds: float, cfg) 
         for _ in range(n):
             action = policy.act(crowd.observation(state, cfg))
             state, out = crowd.step(state, action, cfg)
-            state, next_index = _autoreset(state, out.terminated | out.truncated, next_index, cfg)
+            state, next_index = crowd.restart_finished(state, out.terminated | out.truncated, next_index, cfg)
 
     r = _timed(run, steps, warmup, min_seconds)
     return {**r, "steps_per_s": batch_size * r["steps"] / r["seconds"]}

@@ -81,6 +81,20 @@ def reset(seeds, cfg: SimConfig) -> CrowdState:
     )
 
 
+def restart_finished(state: CrowdState, done: np.ndarray, next_index: int, cfg: SimConfig,
+                     split: str = "train") -> tuple[CrowdState, int]:  # fmt: skip
+    """Environments where ``done`` [B] start scenarios ``next_index``, ``next_index + 1``, ... of
+    ``split`` (in row order); returns the state and the next unused index.
+
+    Only finished rows are reset (a reset of all 1024 costs about three steps).
+    """
+    rows = np.flatnonzero(done)
+    if len(rows) == 0:
+        return state, next_index
+    fresh = reset(scenarios.scenario_seed(split, next_index + np.arange(len(rows))), cfg)
+    return state.put_rows(rows, fresh), next_index + len(rows)
+
+
 def observation(state: CrowdState, cfg: SimConfig) -> np.ndarray:
     """The robot-centric joint state [B, N, 13] float32 (eqs. (1)-(3))."""
     return observe.joint_state(

@@ -109,11 +109,7 @@ class Collector:
             self.finished_returns += self.episode_return[done].tolist()
             self.episode_return[done] = 0.0
             self.masks = (~done).astype(np.float32)
-            if done.any():
-                rows = np.flatnonzero(done)
-                seeds = scenarios.scenario_seed("train", self.next_scenario + np.arange(len(rows)))
-                self.next_scenario += len(rows)
-                self.state = self.state.put_rows(rows, crowd.reset(seeds, sim))
+            self.state, self.next_scenario = crowd.restart_finished(self.state, done, self.next_scenario, sim)
             self.obs = crowd.observation(self.state, sim)
         _, value, _ = self.model(self._tensor(self.obs), self.hidden, self._tensor(self.masks))
         buf["values"][t_steps] = value.cpu().numpy()
