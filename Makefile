@@ -39,4 +39,4 @@ lab: setup
 	jupyter lab --notebook-dir=notebooks
 
 bench: setup
-	$(PY) -m otofrl_lib.bench sim
+	for name in sim train baselines; do $(PY) -m otofrl_lib.bench $$name || exit 1; done

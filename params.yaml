@@ -140,6 +140,7 @@ ppo:
   grad_clip: 0.5
   gamma: 0.99
   gae_lambda: 0.95
+  potential_factor: 0.2
   first_scenario: 300000
   eval_every: 200
   eval_episodes: 100

@@ -9,8 +9,9 @@ it replaces. The reference uses ``math`` where CrowdNav uses ``np.linalg.norm``,
 anything it is faster than CrowdNav.
 
 ``train``: DT, RTGP and CQL updates per second, and the DT's evaluation throughput.
-``lookahead``: decisions per second of SARL's and LSTM-RL's 81-action lookahead, batched
-against one action at a time (CrowdNav's loop), with a check that both choose alike.
+``baselines``: decisions per second of SARL's and LSTM-RL's 81-action lookahead, batched
+against one action at a time (CrowdNav's loop), with a check that both choose alike; and
+DS-RNN's PPO in environment steps per second, collecting alone and with its updates.
 
 The last line of stdout is one JSON object; progress bars go to stderr; nothing asserts on
 timings.
@@ -281,10 +282,11 @@ def _cql_updates_per_s(steps: int, warmup: int) -> dict:
     return {"updates_per_s": timing["steps"] / timing["seconds"], **timing}
 
 
-def lookahead(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
+def baselines(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
     """SARL's and LSTM-RL's one-step lookahead: all B x 81 candidates in one forward pass,
     against the reference CrowdNav runs (per environment, per action: propagate one state,
-    evaluate it alone), timed in the same run; decisions per second."""
+    evaluate it alone), timed in the same run; decisions per second. Then DS-RNN's PPO at the
+    ``ppo`` section's sizes (``steps`` rollouts, or enough for ``min_seconds``)."""
     import torch
 
     from otofrl_lib.policies.value import ValuePolicy, propagate
@@ -294,7 +296,7 @@ def lookahead(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
     b = batch_sizes[0]
     state = crowd.reset(scenarios.scenario_seed("val", np.arange(b)), sim_cfg)
     obs = crowd.observation(state, sim_cfg)
-    out = {"benchmark": "lookahead", "batch_size": b, "torch_threads": torch.get_num_threads(), "methods": {}}
+    out = {"benchmark": "baselines", "batch_size": b, "torch_threads": torch.get_num_threads(), "methods": {}}
     for method, network in VALUE_NETWORKS.items():
         torch.manual_seed(0)
         policy = ValuePolicy(network().eval(), sim_cfg, gamma=0.9)
@@ -322,10 +324,35 @@ def lookahead(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
         out["methods"][method] = rates
         print(f"{method:8} batched {rates['batched_decisions_per_s']:,.1f} decisions/s, one action at a time "
               f"{rates['reference_decisions_per_s']:,.2f}: ratio {rates['ratio']:.0f}")
+    out["ppo"] = _ppo_steps_per_s(steps, warmup, min_seconds)
+    print(f"DS-RNN PPO {out['ppo']['collect_steps_per_s']:,.0f} env steps/s collecting, "
+          f"{out['ppo']['train_steps_per_s']:,.0f} with the updates")  # fmt: skip
     return out
 
 
-BENCHMARKS = {"sim": sim, "train": train, "lookahead": lookahead}
+def _ppo_steps_per_s(rollouts, warmup: int, min_seconds: float) -> dict:
+    """Environment steps per second of DS-RNN's PPO: rollouts alone, and rollouts each followed by its update."""
+    import torch
+
+    from otofrl_lib.models.dsrnn import DSRNN
+    from otofrl_lib.train import ppo
+
+    sim_cfg, cfg = config.sim_config(), config.ppo_config()
+    torch.manual_seed(0)
+    model = DSRNN().to(ppo.resolve_device(cfg.device))
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate, eps=1e-5)
+    collector, rng = ppo.Collector(model, sim_cfg, cfg), np.random.default_rng(0)
+    collect = _timed(lambda n: [collector.collect() for _ in range(n)], rollouts, warmup, min_seconds)
+    train = _timed(lambda n: [ppo.update(model, opt, collector.collect(), cfg, rng) for _ in range(n)], rollouts,
+                   warmup, min_seconds)  # fmt: skip
+    per_rollout = cfg.n_envs * cfg.n_steps
+    return {"n_envs": cfg.n_envs, "n_steps": cfg.n_steps, "rollouts_collected": collect["steps"],
+            "rollouts_trained": train["steps"],
+            "collect_steps_per_s": per_rollout * collect["steps"] / collect["seconds"],
+            "train_steps_per_s": per_rollout * train["steps"] / train["seconds"]}  # fmt: skip
+
+
+BENCHMARKS = {"sim": sim, "train": train, "baselines": baselines}
 
 
 def main(argv=None) -> dict:

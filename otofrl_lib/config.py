@@ -356,6 +356,9 @@ class PPOConfig:
     grad_clip: float = positive("gradient-norm clip (the authors: 0.5)", 0.5)
     gamma: float = _field(0.99, "discount per step (the authors and the paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
     gae_lambda: float = _field(0.95, "GAE lambda (the authors: 0.95)", lambda v: 0 <= v <= 1, "[0, 1]")
+    potential_factor: float = non_negative(
+        "weight of DS-RNN's progress term, paid per metre gained towards the goal on the steps where eq. 5 pays "
+        "nothing; training only, 0 turns it off (the authors: 2 beside a success reward of 10; see README)", 0.2)
     first_scenario: int = non_negative("first training-split scenario index played", 300_000)
     eval_every: int = positive("updates between validation rollouts (learning curve)", 200)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)

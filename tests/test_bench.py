@@ -65,9 +65,12 @@ def test_train_benchmark_reports_rates(capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "train"
 
 
-def test_lookahead_benchmark_matches_the_one_at_a_time_reference(capsys):
-    result = bench.main(["lookahead", "--batch-sizes", "2", "--steps", "1", "--warmup", "0"])
+def test_baselines_benchmark_matches_the_one_at_a_time_reference(capsys):
+    result = bench.main(["baselines", "--batch-sizes", "2", "--steps", "1", "--warmup", "0"])
     assert set(result["methods"]) == {"SARL", "LSTM-RL"}
     for rates in result["methods"].values():
         assert rates["same_choices"] and rates["ratio"] > 0
-    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "lookahead"
+    ppo = result["ppo"]
+    assert ppo["rollouts_collected"] == ppo["rollouts_trained"] == 1
+    assert ppo["train_steps_per_s"] > 0 and ppo["collect_steps_per_s"] > ppo["train_steps_per_s"]
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "baselines"

@@ -98,6 +98,37 @@ def test_the_update_replays_the_sequences_the_collector_saw():
             np.testing.assert_allclose(value.numpy(), rollout.values[t], rtol=1e-5, atol=1e-5)
 
 
+def test_the_progress_term_is_paid_only_where_eq5_pays_nothing():
+    model = DSRNN()
+    collector = ppo.Collector(model, SIM, ppo_config(n_envs=4, n_steps=1, minibatches=2, potential_factor=0.5))
+    start = ppo.goal_distance(collector.state)
+    # Every robot 1 m nearer its goal (straight up in the world), one step taken.
+    collector.state.robot_position[:, 1] += 1.0
+    event = np.array([crowd.RUNNING, crowd.RUNNING, crowd.COLLISION, crowd.TIMEOUT], dtype=np.int8)
+    min_distance = np.array([1.0, 0.1, -0.1, 1.0])  # env 1 is uncomfortably close
+    outcome = crowd.StepOutcome(np.zeros(4), event == crowd.COLLISION, event == crowd.TIMEOUT, event, min_distance)
+    np.testing.assert_allclose(collector._progress(outcome), [0.5, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(collector.last_distance, start - [1.0, 0.0, 0.0, 0.0])
+    # The next paid step of env 1 counts the metre gained during its uncomfortable step too.
+    collector.state.robot_position[:, 1] += 1.0
+    outcome.event[:], outcome.min_distance[:] = crowd.RUNNING, 1.0
+    np.testing.assert_allclose(collector._progress(outcome), [0.5, 1.0, 1.0, 1.0])
+
+
+def test_the_collector_learns_from_eq5_plus_progress_and_reports_eq5_returns():
+    rollouts = {}
+    for factor in (0.0, 1.0):
+        torch.manual_seed(0)
+        collector = ppo.Collector(DSRNN(), SIM, ppo_config(n_envs=4, n_steps=12, minibatches=2,
+                                                           potential_factor=factor))  # fmt: skip
+        rollouts[factor] = collector.collect()
+    plain, shaped = rollouts[0.0], rollouts[1.0]
+    np.testing.assert_array_equal(plain.actions, shaped.actions)  # rewards do not steer the actions
+    assert not np.allclose(plain.rewards, shaped.rewards)
+    paid = plain.rewards != shaped.rewards
+    assert (plain.rewards[paid] == 0.0).all()  # only eq. 5's zero steps get the term
+
+
 def test_a_short_run_is_deterministic_and_yields_a_policy():
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     model, history = ppo.train_ppo(SIM, TINY, validation=val, progress=False)

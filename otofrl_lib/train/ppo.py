@@ -8,6 +8,12 @@ objective with a clipped value loss (a2c-ppo-acktr, the authors' code base) over
 over each sequence from the hidden state it started with. A step cut by the time limit
 is handled as a2c-ppo-acktr handles its "bad transitions": its advantage is zero and its
 return target is the value predicted there, so the cut is not mistaken for a terminal state.
+
+The rewards PPO learns from are eq. 5's plus DS-RNN's progress term (its ``crowd_sim``
+pays ``pot_factor * (last distance to the goal - distance now)`` on the steps that are
+neither terminal, timed out nor uncomfortable, and only those steps move the last distance
+on). Without it no episode of random exploration gets near the goal 8 m away, so eq. 5's
+success reward is never seen. Episode returns, validation and test use eq. 5 alone.
 """
 
 from __future__ import annotations
@@ -52,6 +58,11 @@ def ppo_losses(model: DSRNN, mean: torch.Tensor, value: torch.Tensor, b: dict[st
     return {"policy": -surrogate.mean(), "value": value_loss, "entropy": dist.entropy().sum(-1).mean()}
 
 
+def goal_distance(state: crowd.CrowdState) -> np.ndarray:
+    """Robot centre to goal [B]."""
+    return np.linalg.norm(state.robot_goal - state.robot_position, axis=1)
+
+
 @dataclass
 class Rollout:
     """One rollout of T steps in B environments, and the hidden state it started from."""
@@ -78,12 +89,21 @@ class Collector:
         self.obs = crowd.observation(self.state, sim)
         self.hidden = model.initial_hidden(cfg.n_envs, sim.n_humans, self.device)
         self.masks = np.zeros(cfg.n_envs, np.float32)
+        self.last_distance = goal_distance(self.state)  # [B], where the progress term was last paid
         self.episode_return = np.zeros(cfg.n_envs)
         self.finished_returns: list[float] = []
         self.steps = 0
 
     def _tensor(self, x) -> torch.Tensor:
         return torch.as_tensor(x, dtype=torch.float32, device=self.device)
+
+    def _progress(self, out: crowd.StepOutcome) -> np.ndarray:
+        """DS-RNN's progress term [B] for the step just taken (before finished rows restart)."""
+        distance = goal_distance(self.state)
+        pays = (out.event == crowd.RUNNING) & (out.min_distance >= self.sim.discomfort_dist)  # eq. 5 pays 0
+        progress = np.where(pays, self.cfg.potential_factor * (self.last_distance - distance), 0.0)
+        self.last_distance = np.where(pays, distance, self.last_distance)
+        return progress
 
     @torch.no_grad()
     def collect(self) -> Rollout:
@@ -103,13 +123,15 @@ class Collector:
             buf["actions"][t], buf["log_prob"][t] = action.cpu().numpy(), dist.log_prob(action).sum(-1).cpu().numpy()
             buf["values"][t] = value.cpu().numpy()
             self.state, out = crowd.step(self.state, buf["actions"][t], sim)
-            buf["rewards"][t], buf["terminated"][t], buf["truncated"][t] = out.reward, out.terminated, out.truncated
+            buf["rewards"][t] = out.reward + self._progress(out)
+            buf["terminated"][t], buf["truncated"][t] = out.terminated, out.truncated
             done = out.terminated | out.truncated
             self.episode_return += out.reward
             self.finished_returns += self.episode_return[done].tolist()
             self.episode_return[done] = 0.0
             self.masks = (~done).astype(np.float32)
             self.state, self.next_scenario = crowd.restart_finished(self.state, done, self.next_scenario, sim)
+            self.last_distance[done] = goal_distance(self.state)[done]
             self.obs = crowd.observation(self.state, sim)
         _, value, _ = self.model(self._tensor(self.obs), self.hidden, self._tensor(self.masks))
         buf["values"][t_steps] = value.cpu().numpy()
