@@ -28,11 +28,16 @@ class OrcaPolicy(Policy):
     neighbor_dist: float = 10.0
     max_neighbors: int = 10
     time_horizon: float = 5.0
+    # Scales ORCA's deviation from the preferred velocity: 1 is ORCA itself, below 1 avoids
+    # less (as a regressor that shrinks the manoeuvres would), above 1 more. Diagnostics only.
+    avoidance_gain: float = 1.0
     name: str = "ORCA"
 
     def __post_init__(self):
         if self.safety_space < 0:
             raise ValueError(f"OrcaPolicy.safety_space = {self.safety_space}: must be >= 0")
+        if self.avoidance_gain < 0:
+            raise ValueError(f"OrcaPolicy.avoidance_gain = {self.avoidance_gain}: must be >= 0")
         self.params = orca.OrcaParams(self.time_step, self.neighbor_dist, self.max_neighbors, self.time_horizon)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -41,9 +46,13 @@ class OrcaPolicy(Policy):
         # The humans' features slot-major, [N, B] each (one slot per human).
         px, py, hvx, hvy, h_radius = np.ascontiguousarray(obs[:, :, 6:11].transpose(2, 1, 0), dtype=np.float64)
         margin = ORCA_RADIUS_MARGIN + self.safety_space
+        pref_x, pref_y = preferred_velocity(d_goal, np.zeros_like(d_goal))
         # The robot sits at the origin, so relative positions are the humans' own.
         new_x, new_y, _ = orca.solve(
             px, py, vel_x - hvx, vel_y - hvy, (radius + margin) + (h_radius + margin), vel_x, vel_y, v_pref,
-            *preferred_velocity(d_goal, np.zeros_like(d_goal)), self.params,
+            pref_x, pref_y, self.params,
         )  # fmt: skip
+        if self.avoidance_gain != 1.0:
+            new_x = pref_x + self.avoidance_gain * (new_x - pref_x)
+            new_y = pref_y + self.avoidance_gain * (new_y - pref_y)
         return np.stack([new_x, new_y], axis=-1).astype(np.float32)

@@ -1,0 +1,38 @@
+"""How strongly a policy avoids, measured against the ORCA behaviour policy on its own states.
+
+Cloning ORCA is fragile here: ORCA's robot (safety space 0.02 m, humans blind to it) only
+just clears the humans, and scaling its deviation from the preferred velocity by a gain g
+(``OrcaPolicy.avoidance_gain``) moves its success steeply with g. An action regressor
+shrinks the manoeuvres towards the mean action, i.e. acts with g < 1. ``avoidance_gain``
+measures g for any policy from its recorded episodes: at every step where ORCA would
+deviate by more than ``threshold`` from the preferred velocity, the policy's deviation is
+regressed on ORCA's (least squares through the origin).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from otofrl_lib.policies.orca import OrcaPolicy
+from otofrl_lib.sim.crowd import preferred_velocity
+
+
+def deviations(episodes: list[dict], orca: OrcaPolicy | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per step of ``episodes`` (rollout format): (policy's, ORCA's) action minus the preferred velocity, [T, 2] each."""
+    orca = orca or OrcaPolicy()
+    obs = np.concatenate([e["observations"][: len(e["actions"])] for e in episodes])  # [T, N, 13]
+    actions = np.concatenate([e["actions"] for e in episodes]).astype(np.float64)
+    d_goal = obs[:, 0, 0].astype(np.float64)
+    # In the robot frame the goal lies on +x: the preferred velocity is (min(d_g, 1), 0).
+    preferred = np.stack(preferred_velocity(d_goal, np.zeros_like(d_goal)), axis=-1)
+    return actions - preferred, orca.act(obs).astype(np.float64) - preferred
+
+
+def avoidance_gain(episodes: list[dict], threshold: float = 0.2) -> dict[str, float]:
+    """g = <policy deviation, ORCA deviation> / |ORCA deviation|^2 over the steps where |ORCA deviation| > threshold."""
+    policy_dev, orca_dev = deviations(episodes)
+    steps = np.linalg.norm(orca_dev, axis=1) > threshold
+    if not steps.any():
+        raise ValueError(f"no step where ORCA deviates by more than {threshold} m/s: the gain is undefined")
+    gain = float((policy_dev[steps] * orca_dev[steps]).sum() / (orca_dev[steps] ** 2).sum())
+    return {"gain": gain, "steps": int(steps.sum()), "threshold": threshold}
