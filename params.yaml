@@ -128,7 +128,7 @@ value_rl:
 
 # DS-RNN's PPO (the authors' a2c-ppo-acktr settings; the budget is what a CPU affords, see README).
 ppo:
-  total_steps: 2000000
+  total_steps: 1000000
   n_envs: 16
   n_steps: 30
   epochs: 5
@@ -140,7 +140,7 @@ ppo:
   grad_clip: 0.5
   gamma: 0.99
   gae_lambda: 0.95
-  potential_factor: 0.2
+  potential_factor: 2.0
   first_scenario: 300000
   eval_every: 200
   eval_episodes: 100

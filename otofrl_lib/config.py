@@ -344,7 +344,7 @@ def value_rl_config(values: dict | None = None, **overrides) -> ValueRLConfig:
 class PPOConfig:
     """DS-RNN's PPO (Liu et al. 2021; their a2c-ppo-acktr settings) on the batched environment."""
 
-    total_steps: int = positive("environment steps of training (the authors: 10^7; see README)", 2_000_000)
+    total_steps: int = positive("environment steps of training (the authors: 10^7; see README)", 1_000_000)
     n_envs: int = positive("environments stepped in parallel (the authors: 12 processes)", 16)
     n_steps: int = positive("steps per environment and rollout, the recurrent sequence length (the authors: 30)", 30)
     epochs: int = positive("passes over each rollout (the authors: 5)", 5)
@@ -358,7 +358,7 @@ class PPOConfig:
     gae_lambda: float = _field(0.95, "GAE lambda (the authors: 0.95)", lambda v: 0 <= v <= 1, "[0, 1]")
     potential_factor: float = non_negative(
         "weight of DS-RNN's progress term, paid per metre gained towards the goal on the steps where eq. 5 pays "
-        "nothing; training only, 0 turns it off (the authors: 2 beside a success reward of 10; see README)", 0.2)
+        "nothing; training only, 0 turns it off (the authors' holonomic value; see README)", 2.0)
     first_scenario: int = non_negative("first training-split scenario index played", 300_000)
     eval_every: int = positive("updates between validation rollouts (learning curve)", 200)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
