@@ -129,6 +129,21 @@ def test_the_collector_learns_from_eq5_plus_progress_and_reports_eq5_returns():
     assert (plain.rewards[paid] == 0.0).all()  # only eq. 5's zero steps get the term
 
 
+def test_a_short_run_improves_the_validation_return():
+    # One human, so that heading for the goal pays off within 2400 steps; a larger step size
+    # than the authors' 4e-5, which needs ~10^5 steps for this with five humans.
+    sim = sim_config(n_humans=1)
+    cfg = ppo_config(total_steps=2400, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=10,
+                     device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=16, batch_size=16)
+    torch.manual_seed(cfg.seed)  # train_ppo initialises its model from the same seed
+    before = evaluate(ppo.RecurrentPolicy(DSRNN(), sim.n_humans), sim, val, progress=False).summary
+    _, history = ppo.train_ppo(sim, cfg, validation=val, progress=False)
+    assert history["val_update"] == [10]
+    assert before["success_rate"] == 0.0 and history["val_success_rate"][-1] >= 0.5
+    assert history["val_reward"][-1] > before["reward"] + 0.3
+
+
 def test_a_short_run_is_deterministic_and_yields_a_policy():
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     model, history = ppo.train_ppo(SIM, TINY, validation=val, progress=False)
