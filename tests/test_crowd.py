@@ -405,3 +405,18 @@ def test_scenario_seed_rejects_bad_arguments():
             scenarios.scenario_seed("test", bad)
     with pytest.raises(ValueError, match="must be an integer"):
         scenarios.scenario_seed("test", 7.5)
+
+
+def test_restart_finished_resets_only_the_finished_rows_on_the_next_scenarios():
+    cfg = config.sim_config()
+    state = crowd.reset(scenarios.scenario_seed("train", np.arange(4)), cfg)
+    state, _ = crowd.step(state, np.full((4, 2), 0.5), cfg)
+    done = np.array([False, True, False, True])
+    restarted, next_index = crowd.restart_finished(state, done, 4, cfg)
+    fresh = crowd.reset(scenarios.scenario_seed("train", [4, 5]), cfg)
+    assert next_index == 6
+    for name in vars(state):
+        np.testing.assert_array_equal(getattr(restarted, name)[~done], getattr(state, name)[~done], err_msg=name)
+        np.testing.assert_array_equal(getattr(restarted, name)[done], getattr(fresh, name), err_msg=name)
+    unchanged, next_index = crowd.restart_finished(restarted, np.zeros(4, bool), 6, cfg)
+    assert unchanged is restarted and next_index == 6
