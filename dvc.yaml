@@ -150,6 +150,9 @@ stages:
       - cql
       - evaluation
     outs:
+      # The resume point of an interrupted run: persist keeps it when the stage reruns.
+      - data/checkpoints/baselines/cql_run:
+          persist: true
       - data/checkpoints/baselines/cql.pt
       - data/executed/04_baselines_cql.ipynb
     metrics:

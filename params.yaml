@@ -100,6 +100,7 @@ cql:
   bc_updates: 10000
   eval_every: 10000
   eval_episodes: 100
+  checkpoint_every: 5000
   seed: 0
   device: auto
 

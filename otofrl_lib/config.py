@@ -298,6 +298,7 @@ class CQLConfig:
     bc_updates: int = non_negative("first updates whose actor loss is behaviour cloning (CQL: policy_eval_start)", 10_000)
     eval_every: int = positive("updates between validation rollouts (learning curve)", 10_000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 5_000)
     seed: int = non_negative("seed of initialisation, sampling and the policy's draws", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 

@@ -1,5 +1,7 @@
 """Continuous CQL: shapes, dataset transitions, the conservative penalty, the Lagrangian, targets, a run."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -9,6 +11,7 @@ from otofrl_lib.data import dataset
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
 from otofrl_lib.train import cql
+from otofrl_lib.train.offline import CheckpointError
 
 SIM = sim_config()
 TINY = cql_config(updates=4, batch_size=16, hidden=32, layers=2, cql_samples=4, bc_updates=2, device="cpu")
@@ -104,3 +107,31 @@ def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
     assert result.method == "CQL" and result.summary["episodes"] == 2
     with pytest.raises(KeyError, match="next_states"):
         cql.train_cql({"states": data["states"]}, SIM, TINY, progress=False)
+
+
+def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, episodes):
+    data = cql.transitions(episodes)
+    cfg = cql_config(updates=6, batch_size=16, hidden=16, layers=1, cql_samples=2, bc_updates=2, checkpoint_every=2,
+                     eval_every=3, eval_episodes=2, device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=2, batch_size=2)
+    straight, straight_history = cql.train_cql(data, SIM, cfg, validation=val, progress=False)
+    cql.train_cql(data, SIM, cfg, run_dir=tmp_path, validation=val, stop_after=3, progress=False)
+    assert torch.load(tmp_path / cql.CHECKPOINT, weights_only=False)["learner"]["updates"] == 3
+    resumed, resumed_history = cql.train_cql(data, SIM, cfg, run_dir=tmp_path, validation=val, progress=False)
+    assert resumed.updates == 6 and resumed_history == straight_history
+    for name in ("actor", "critic", "target"):
+        for a, b in zip(getattr(straight, name).parameters(), getattr(resumed, name).parameters()):
+            assert torch.equal(a, b), name
+    assert torch.equal(straight.log_temperature, resumed.log_temperature)
+
+
+def test_a_foreign_or_corrupt_checkpoint_is_refused(tmp_path, episodes):
+    data = cql.transitions(episodes)
+    cfg = cql_config(updates=2, batch_size=16, hidden=16, layers=1, cql_samples=2, bc_updates=1, device="cpu")
+    cql.train_cql(data, SIM, cfg, run_dir=tmp_path, progress=False)
+    with pytest.raises(CheckpointError, match="cql_alpha: checkpoint 5.0 vs config 1.0"):
+        cql.train_cql(data, SIM, cql_config(dataclasses.asdict(cfg), cql_alpha=1.0), run_dir=tmp_path,
+                      progress=False)  # fmt: skip
+    (tmp_path / cql.CHECKPOINT).write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable CQL checkpoint"):
+        cql.train_cql(data, SIM, cfg, run_dir=tmp_path, progress=False)

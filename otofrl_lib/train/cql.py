@@ -13,12 +13,19 @@ a dual variable that keeps the penalty near ``target_action_gap``. The Bellman t
 r + gamma (1 - terminated) min_i Q'_i(s', a'), a' ~ pi(s') (the authors' deterministic
 backup, no entropy term). The first ``bc_updates`` actor updates clone the dataset actions
 (the authors' policy_eval_start), the rest maximise min_i Q - temperature * log pi.
+
+Given a ``run_dir``, training checkpoints every ``checkpoint_every`` updates (networks,
+optimisers, temperatures, random states, history) and resumes from there: a run of 10^5
+updates outlasts a CPU session.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
+import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -28,9 +35,10 @@ from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
 from otofrl_lib.policies.base import Policy
-from otofrl_lib.train.offline import resolve_device, to_tensors
+from otofrl_lib.train.offline import read_checkpoint, resolve_device, save_atomic, to_tensors
 
 KEYS = ("states", "actions", "rewards", "next_states", "terminated")
+CHECKPOINT = "cql.pt"
 
 
 def transitions(episodes: list[dict]) -> dict[str, np.ndarray]:
@@ -77,6 +85,7 @@ class CQL:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_learning_rate)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.critic_learning_rate)
         self.updates = 0
+        self.train_seconds = 0.0  # wall time of the updates so far, over every resumed part
 
     def alpha(self) -> torch.Tensor:
         """The penalty weight: fixed ``cql_alpha``, or the Lagrangian's dual variable."""
@@ -152,26 +161,77 @@ class CQL:
     def policy(self, name: str = "CQL") -> ActorPolicy:
         return ActorPolicy(self.actor, name)
 
+    _MODULES = ("actor", "critic", "target", "actor_opt", "temperature_opt", "critic_opt", "alpha_opt")
 
-def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, validation: EvalConfig | None = None,
+    def state_dict(self) -> dict:
+        """Everything an update reads or changes."""
+        state = {name: getattr(self, name).state_dict() for name in self._MODULES}
+        return state | {"log_temperature": self.log_temperature.detach().clone(),
+                        "log_alpha": self.log_alpha.detach().clone(), "updates": self.updates,
+                        "train_seconds": self.train_seconds}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in self._MODULES:
+            getattr(self, name).load_state_dict(state[name])
+        with torch.no_grad():  # in place: the optimisers hold these very tensors
+            self.log_temperature.copy_(state["log_temperature"])
+            self.log_alpha.copy_(state["log_alpha"])
+        self.updates, self.train_seconds = state["updates"], state["train_seconds"]
+
+
+def _identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:
+    """What a resumed run must share with the one that wrote the checkpoint: the config but its
+    length and cadence, and the data's size and widths."""
+    ident = dataclasses.asdict(cfg)
+    for key in ("updates", "eval_every", "eval_episodes", "checkpoint_every", "device"):
+        ident.pop(key)
+    return ident | {"transitions": len(data["states"]), "state_dim": data["states"].shape[1],
+                    "act_dim": data["actions"].shape[1]}  # fmt: skip
+
+
+def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, run_dir: str | Path | None = None,
+              validation: EvalConfig | None = None, stop_after: int | None = None,
               progress: bool = True) -> tuple[CQL, dict[str, list]]:  # fmt: skip
-    """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data`` (``transitions``)."""
+    """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data`` (``transitions``).
+
+    ``run_dir``: checkpoint there and resume from its checkpoint (None: neither).
+    ``stop_after`` ends the run after that many updates in total, as an interruption would.
+    """
     missing = [k for k in KEYS if k not in data]
     if missing:
         raise KeyError(f"CQL data lacks {missing}; build it with train.cql.transitions(episodes)")
     device = resolve_device(cfg.device)
+    path = None if run_dir is None else Path(run_dir) / CHECKPOINT
     history: dict[str, list] = {"val_update": [], "val_success_rate": [], "val_reward": []}
     with torch.random.fork_rng(devices=[]):  # initialisation and every draw, scoped and seeded
         torch.manual_seed(cfg.seed)
         learner = CQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
         rng = np.random.default_rng(cfg.seed)
-        for _ in tqdm(range(cfg.updates), desc="CQL", disable=not progress, leave=False):
+        if path is not None and path.exists():
+            state = read_checkpoint(path, _identity(cfg, data), device, "CQL")
+            learner.load_state_dict(state["learner"])
+            rng.bit_generator.state = state["numpy_rng"]
+            torch.set_rng_state(state["torch_rng"])
+            history = state["history"]
+
+        def checkpoint():
+            save_atomic(path, {"learner": learner.state_dict(), "numpy_rng": rng.bit_generator.state,
+                               "torch_rng": torch.get_rng_state(), "history": history,
+                               "identity": _identity(cfg, data), "config": dataclasses.asdict(cfg)})  # fmt: skip
+
+        end = cfg.updates if stop_after is None else min(cfg.updates, stop_after)
+        for _ in tqdm(range(learner.updates, end), initial=learner.updates, total=end, desc="CQL",
+                      disable=not progress, leave=False):  # fmt: skip
+            start = time.perf_counter()
             pick = rng.integers(len(data["states"]), size=cfg.batch_size)
             for key, value in learner.update(to_tensors({k: data[k][pick] for k in KEYS}, device)).items():
                 history.setdefault(key, []).append(value)
+            learner.train_seconds += time.perf_counter() - start
             if validation is not None and (learner.updates % cfg.eval_every == 0 or learner.updates == cfg.updates):
                 result = evaluate(learner.policy(), sim, validation, progress=False)
                 history["val_update"].append(learner.updates)
                 history["val_success_rate"].append(result.summary["success_rate"])
                 history["val_reward"].append(result.summary["reward"])
+            if path is not None and (learner.updates % cfg.checkpoint_every == 0 or learner.updates == end):
+                checkpoint()
     return learner, history

@@ -154,12 +154,17 @@ def _identity(cfg: OfflineConfig, sim: SimConfig) -> dict:
 
 def load_checkpoint(path: Path, cfg: OfflineConfig, sim: SimConfig, device: torch.device) -> dict:
     """A checkpoint written by ``pretrain`` for this configuration, or a clear error."""
+    return read_checkpoint(path, _identity(cfg, sim), device, "offline")
+
+
+def read_checkpoint(path: Path, wanted: dict, device: torch.device, kind: str) -> dict:
+    """A resumable checkpoint whose stored ``identity`` equals ``wanted``, or a CheckpointError naming the path
+    and every key that differs."""
     try:
         state = torch.load(path, map_location=device, weights_only=False)
         stored = state["identity"]
     except Exception as err:  # torch raises many kinds for a truncated or foreign file
-        raise CheckpointError(f"{path}: not a readable offline checkpoint ({type(err).__name__}: {err})") from err
-    wanted = _identity(cfg, sim)
+        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({type(err).__name__}: {err})") from err
     if stored != wanted:
         diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
         details = ", ".join(f"{k}: checkpoint {stored.get(k)!r} vs config {wanted.get(k)!r}" for k in diff)
