@@ -82,6 +82,25 @@ def test_the_clipped_objective_stops_at_the_clip():
     assert float(losses["value"]) == pytest.approx(0.5 * (0.64 + 0.81 + 1.0 + 1.0) / 4)
 
 
+def test_a_sequence_at_once_equals_its_steps_one_by_one():
+    torch.manual_seed(0)
+    model = DSRNN()
+    rollout = ppo.Collector(model, SIM, ppo_config(n_envs=4, n_steps=20, minibatches=2, device="cpu")).collect()
+    obs = torch.as_tensor(rollout.obs)
+    masks = torch.ones(20, 4)
+    masks[5, 1] = masks[12, 0] = masks[12, 3] = masks[19, 2] = 0.0  # episodes starting mid-sequence
+    hidden = {k: torch.randn_like(v) for k, v in rollout.hidden.items()}  # a sequence that started earlier
+    with torch.no_grad():
+        means, values, last = model.forward_sequence(obs, hidden, masks)
+        step_hidden = hidden
+        for t in range(20):
+            mean, value, step_hidden = model(obs[t], step_hidden, masks[t])
+            torch.testing.assert_close(means[t], mean, rtol=1e-5, atol=1e-5)
+            torch.testing.assert_close(values[t], value, rtol=1e-5, atol=1e-5)
+    for key in last:
+        torch.testing.assert_close(last[key], step_hidden[key], rtol=1e-5, atol=1e-5)
+
+
 def test_the_update_replays_the_sequences_the_collector_saw():
     torch.manual_seed(0)
     model = DSRNN()

@@ -19,6 +19,12 @@ velocity, a spatial edge the human's position relative to the robot. The authors
 coordinates; here the frame turns with the goal direction. Hidden states are reset where
 ``masks`` is 0 (the first step of an episode). Everything over the humans is shared or
 symmetric, so outputs do not depend on the order of the humans.
+
+``forward_sequence`` runs T steps at once, as PPO's update re-runs each rollout: the edge
+RNNs and the node RNN read nothing from one another's hidden states (the attention reads the
+edge states, the node RNN only its inputs), so each runs as one multi-step GRU over every
+stretch between episode starts, and everything else is batched over T (a2c-ppo-acktr's
+segmentation). ``forward``, one step, is the case T = 1.
 """
 
 from __future__ import annotations
@@ -68,14 +74,14 @@ class DSRNN(nn.Module):
         # node read-out; orthogonal weights and zero biases for the GRUs, gain sqrt(2) for the
         # actor-critic layers, gain 1 for the value and the Gaussian mean (a2c-ppo-acktr).
         self.temporal_embed = nn.Linear(2, cfg.edge_embedding)
-        self.temporal_gru = _orthogonal(nn.GRUCell(cfg.edge_embedding, cfg.edge_hidden))
+        self.temporal_gru = _orthogonal(nn.GRU(cfg.edge_embedding, cfg.edge_hidden))
         self.spatial_embed = nn.Linear(2, cfg.edge_embedding)
-        self.spatial_gru = _orthogonal(nn.GRUCell(cfg.edge_embedding, cfg.edge_hidden))
+        self.spatial_gru = _orthogonal(nn.GRU(cfg.edge_embedding, cfg.edge_hidden))
         self.attention_temporal = nn.Linear(cfg.edge_hidden, cfg.attention)
         self.attention_spatial = nn.Linear(cfg.edge_hidden, cfg.attention)
         self.node_embed = nn.Linear(len(ROBOT_NODE), cfg.node_embedding)
         self.edges_embed = nn.Linear(2 * cfg.edge_hidden, cfg.node_embedding)
-        self.node_gru = _orthogonal(nn.GRUCell(2 * cfg.node_embedding, cfg.node_hidden))
+        self.node_gru = _orthogonal(nn.GRU(2 * cfg.node_embedding, cfg.node_hidden))
         self.node_out = nn.Linear(cfg.node_hidden, cfg.node_output)
 
         def head():
@@ -100,23 +106,47 @@ class DSRNN(nn.Module):
         hidden: dict[str, torch.Tensor],  # temporal [B, 256], spatial [B, N, 256], node [B, 128]
         masks: torch.Tensor,  # [B] float: 0 where an episode starts (hidden states reset)
     ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:  # mean [B, A], value [B], hidden
-        b, n, _ = obs.shape
-        keep = masks.view(b, 1)
+        mean, value, hidden = self.forward_sequence(obs.unsqueeze(0), hidden, masks.unsqueeze(0))
+        return mean[0], value[0], hidden
+
+    def forward_sequence(
+        self,
+        obs: torch.Tensor,  # [T, B, N, 13]
+        hidden: dict[str, torch.Tensor],  # at the first step, as ``forward``
+        masks: torch.Tensor,  # [T, B]
+    ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:  # mean [T, B, A], value [T, B], hidden after T
+        steps, b, n, _ = obs.shape
         relu = torch.relu
-        h_t = self.temporal_gru(relu(self.temporal_embed(obs[:, 0, TEMPORAL_EDGE])), hidden["temporal"] * keep)
-        spatial_in = relu(self.spatial_embed(obs[..., SPATIAL_EDGE])).reshape(b * n, -1)  # [B N, 64]
-        h_s = self.spatial_gru(spatial_in, (hidden["spatial"] * keep.unsqueeze(-1)).reshape(b * n, -1)).view(b, n, -1)
-        query = self.attention_temporal(h_t).unsqueeze(1)  # [B, 1, 64]
-        keys = self.attention_spatial(h_s)  # [B, N, 64]
-        scores = (query * keys).sum(-1) * (n / math.sqrt(self.cfg.attention))  # [B, N]
-        attended = (torch.softmax(scores, dim=1).unsqueeze(-1) * h_s).sum(1)  # [B, 256]
-        node_in = torch.cat((relu(self.node_embed(obs[:, 0, ROBOT_NODE])),
+        # Stretches [start, end) within which no episode starts after the first step.
+        resets = (masks[1:] == 0).any(dim=1).nonzero().flatten().add(1).tolist()
+        bounds = list(zip([0, *resets], [*resets, steps]))
+
+        def run(gru: nn.GRU, x: torch.Tensor, h: torch.Tensor, rows_per_env: int) -> tuple[torch.Tensor, torch.Tensor]:
+            """x [T, R, D], h [R, H] with R = B * rows_per_env: outputs [T, R, H], last state [R, H]."""
+            outs = []
+            for start, end in bounds:
+                keep = masks[start].repeat_interleave(rows_per_env).unsqueeze(-1)  # [R, 1]
+                out, h = gru(x[start:end], (h * keep).unsqueeze(0))
+                outs.append(out)
+                h = h[0]
+            return torch.cat(outs), h
+
+        h_t, h_t_last = run(self.temporal_gru, relu(self.temporal_embed(obs[:, :, 0, TEMPORAL_EDGE])),
+                            hidden["temporal"], 1)  # [T, B, 256]  # fmt: skip
+        spatial_in = relu(self.spatial_embed(obs[..., SPATIAL_EDGE])).reshape(steps, b * n, -1)  # [T, B N, 64]
+        h_s, h_s_last = run(self.spatial_gru, spatial_in, hidden["spatial"].reshape(b * n, -1), n)
+        h_s = h_s.view(steps, b, n, -1)  # [T, B, N, 256]
+        query = self.attention_temporal(h_t).unsqueeze(2)  # [T, B, 1, 64]
+        keys = self.attention_spatial(h_s)  # [T, B, N, 64]
+        scores = (query * keys).sum(-1) * (n / math.sqrt(self.cfg.attention))  # [T, B, N]
+        attended = (torch.softmax(scores, dim=2).unsqueeze(-1) * h_s).sum(2)  # [T, B, 256]
+        node_in = torch.cat((relu(self.node_embed(obs[:, :, 0, ROBOT_NODE])),
                              relu(self.edges_embed(torch.cat((h_t, attended), dim=-1)))), dim=-1)  # fmt: skip
-        h_n = self.node_gru(node_in, hidden["node"] * keep)
-        features = self.node_out(h_n)  # [B, 256]
+        h_n, h_n_last = run(self.node_gru, node_in, hidden["node"], 1)  # [T, B, 128]
+        features = self.node_out(h_n)  # [T, B, 256]
         mean = self.mean_out(self.actor(features))
         value = self.value_out(self.critic(features)).squeeze(-1)
-        return mean, value, {"temporal": h_t, "spatial": h_s, "node": h_n}
+        return mean, value, {"temporal": h_t_last, "spatial": h_s_last.view(b, n, -1), "node": h_n_last}
 
     def distribution(self, mean: torch.Tensor) -> torch.distributions.Normal:
         return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))

@@ -155,12 +155,10 @@ def update(model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOC
         for group in np.array_split(rng.permutation(cfg.n_envs), cfg.minibatches):
             g = torch.as_tensor(group, device=device)
             hidden = {k: v[g] for k, v in rollout.hidden.items()}
-            means, values = [], []
-            for t in range(cfg.n_steps):  # re-run the sequence: the recurrent state carries the history
-                mean, value, hidden = model(data["obs"][t, g], hidden, data["masks"][t, g])
-                means.append(mean), values.append(value)
+            # Re-run the sequences: the recurrent state carries the history.
+            means, values, _ = model.forward_sequence(data["obs"][:, g], hidden, data["masks"][:, g])
             b = {k: v[:, g] for k, v in data.items()}
-            losses = ppo_losses(model, torch.stack(means), torch.stack(values), b, cfg)
+            losses = ppo_losses(model, means, values, b, cfg)
             loss = losses["policy"] + cfg.value_coef * losses["value"] - cfg.entropy_coef * losses["entropy"]
             opt.zero_grad(set_to_none=True)
             loss.backward()
