@@ -90,6 +90,7 @@ stages:
       - data/metrics/dt.json
       - data/metrics/dt_rtgp.json
       - otofrl_lib/config.py
+      - otofrl_lib/diagnostics.py
       - otofrl_lib/evaluate.py
       - otofrl_lib/replay.py
       - otofrl_lib/rollout.py
@@ -122,6 +123,8 @@ stages:
       - data/metrics/otofrl_uniform_sampling.json:
           cache: false
       - data/metrics/otofrl_single_timescale.json:
+          cache: false
+      - data/metrics/online_avoidance_gain.json:
           cache: false
       - data/metrics/online_training.json:
           cache: false
