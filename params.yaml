@@ -145,6 +145,7 @@ ppo:
   first_scenario: 300000
   eval_every: 200
   eval_episodes: 100
+  checkpoint: best_validation
   seed: 0
   device: auto
 

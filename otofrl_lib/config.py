@@ -363,6 +363,8 @@ class PPOConfig:
     first_scenario: int = non_negative("first training-split scenario index played", 300_000)
     eval_every: int = positive("updates between validation rollouts (learning curve)", 200)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    checkpoint: str = one_of("the model evaluated: the one with the best validation success, or the last",
+                             "best_validation", ("best_validation", "last"))
     seed: int = non_negative("seed of initialisation, sampling and mini-batches", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 

@@ -1,5 +1,7 @@
 """DS-RNN and its PPO: shapes, order of the humans, resets, GAE, the clipped objective, replay, a run."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -161,6 +163,22 @@ def test_a_short_run_improves_the_validation_return():
     assert history["val_update"] == [10]
     assert before["success_rate"] == 0.0 and history["val_success_rate"][-1] >= 0.5
     assert history["val_reward"][-1] > before["reward"] + 0.3
+
+
+def test_the_returned_model_is_the_best_validated_one_or_the_last():
+    sim = sim_config(n_humans=1)
+    cfg = ppo_config(total_steps=2880, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=4,
+                     device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=16, batch_size=16)
+    model, history = ppo.train_ppo(sim, cfg, validation=val, progress=False)
+    assert history["val_update"] == [4, 8, 12]
+    scores = list(zip(history["val_success_rate"], history["val_reward"]))
+    chosen = history["val_update"][scores.index(max(scores))]
+    assert history["selected_update"] == [chosen]
+    again = evaluate(ppo.RecurrentPolicy(model, sim.n_humans), sim, val, progress=False).summary
+    assert (again["success_rate"], again["reward"]) == max(scores)
+    _, last = ppo.train_ppo(sim, dataclasses.replace(cfg, checkpoint="last"), validation=val, progress=False)
+    assert last["selected_update"] == [12] and last["val_reward"] == history["val_reward"]
 
 
 def test_a_short_run_is_deterministic_and_yields_a_policy():

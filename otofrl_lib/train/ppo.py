@@ -197,11 +197,18 @@ class RecurrentPolicy(Policy):
 
 def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None = None,
               progress: bool = True) -> tuple[DSRNN, dict[str, list]]:  # fmt: skip
-    """DS-RNN trained by PPO for ``total_steps`` environment steps (whole rollouts)."""
+    """DS-RNN trained by PPO for ``total_steps`` environment steps (whole rollouts).
+
+    With ``validation`` and ``cfg.checkpoint = "best_validation"`` the returned model is the
+    one of the validation point with the highest success rate (then reward; the earliest of
+    equals), as the authors test a checkpoint they pick; ``history["selected_update"]`` says
+    which. Otherwise it is the last.
+    """
     device = resolve_device(cfg.device)
     n_updates = max(1, cfg.total_steps // (cfg.n_envs * cfg.n_steps))
     history: dict[str, list] = {"update": [], "steps": [], "episode_return": [], "policy": [], "value": [],
                                 "entropy": [], "val_update": [], "val_success_rate": [], "val_reward": []}  # fmt: skip
+    best: tuple[tuple[float, float], dict] | None = None  # (success, reward), weights
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
         rng = np.random.default_rng(cfg.seed)
@@ -221,5 +228,13 @@ def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None =
                 history["val_update"].append(i)
                 history["val_success_rate"].append(result.summary["success_rate"])
                 history["val_reward"].append(result.summary["reward"])
+                score = (result.summary["success_rate"], result.summary["reward"])
+                if best is None or score > best[0]:
+                    best = (score, {k: v.detach().clone() for k, v in model.state_dict().items()})
+                    history["selected_update"] = [i]
+    if cfg.checkpoint == "best_validation" and best is not None:
+        model.load_state_dict(best[1])
+    else:
+        history["selected_update"] = [n_updates]
     model.eval()
     return model, history
