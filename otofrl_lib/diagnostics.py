@@ -17,15 +17,15 @@ from otofrl_lib.policies.orca import OrcaPolicy
 from otofrl_lib.sim.crowd import preferred_velocity
 
 
-def deviations(episodes: list[dict], orca: OrcaPolicy | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Per step of ``episodes`` (rollout format): (policy's, ORCA's) action minus the preferred velocity, [T, 2] each."""
-    orca = orca or OrcaPolicy()
+def deviations(episodes: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """Per step of ``episodes`` (rollout format): (policy's, the dataset ORCA's) action minus the preferred
+    velocity, [T, 2] each."""
     obs = np.concatenate([e["observations"][: len(e["actions"])] for e in episodes])  # [T, N, 13]
     actions = np.concatenate([e["actions"] for e in episodes]).astype(np.float64)
     d_goal = obs[:, 0, 0].astype(np.float64)
     # In the robot frame the goal lies on +x: the preferred velocity is (min(d_g, 1), 0).
     preferred = np.stack(preferred_velocity(d_goal, np.zeros_like(d_goal)), axis=-1)
-    return actions - preferred, orca.act(obs).astype(np.float64) - preferred
+    return actions - preferred, OrcaPolicy().act(obs).astype(np.float64) - preferred
 
 
 def avoidance_gain(episodes: list[dict], threshold: float = 0.2) -> dict[str, float]:

@@ -35,7 +35,7 @@ from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
 from otofrl_lib.policies.base import Policy
-from otofrl_lib.train.offline import read_checkpoint, resolve_device, save_atomic, to_tensors
+from otofrl_lib.train.offline import read_checkpoint, resolve_device, resume_identity, save_atomic, to_tensors
 
 KEYS = ("states", "actions", "rewards", "next_states", "terminated")
 CHECKPOINT = "cql.pt"
@@ -180,13 +180,9 @@ class CQL:
 
 
 def _identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:
-    """What a resumed run must share with the one that wrote the checkpoint: the config but its
-    length and cadence, and the data's size and widths."""
-    ident = dataclasses.asdict(cfg)
-    for key in ("updates", "eval_every", "eval_episodes", "checkpoint_every", "device"):
-        ident.pop(key)
-    return ident | {"transitions": len(data["states"]), "state_dim": data["states"].shape[1],
-                    "act_dim": data["actions"].shape[1]}  # fmt: skip
+    """The config a resumed run must share, with the data's size and widths."""
+    return resume_identity(cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1],
+                           act_dim=data["actions"].shape[1])  # fmt: skip
 
 
 def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, run_dir: str | Path | None = None,

@@ -144,12 +144,18 @@ def save_atomic(path: Path, state: dict) -> None:
         raise
 
 
-def _identity(cfg: OfflineConfig, sim: SimConfig) -> dict:
-    """What must match for a checkpoint to be resumed: the whole config but the evaluation cadence."""
-    ident = dataclasses.asdict(cfg) | {"n_humans": sim.n_humans, "max_steps": sim.max_steps, "v_max": sim.v_max}
+def resume_identity(cfg, **context) -> dict:
+    """What must match for a checkpoint to be resumed: the config but its length, cadence and
+    device (the fields ``updates``, ``eval_every``, ``eval_episodes``, ``checkpoint_every``,
+    ``device``), and the ``context`` it was trained in."""
+    ident = dataclasses.asdict(cfg) | context
     for key in ("updates", "eval_every", "eval_episodes", "checkpoint_every", "device"):
         ident.pop(key)
     return ident
+
+
+def _identity(cfg: OfflineConfig, sim: SimConfig) -> dict:
+    return resume_identity(cfg, n_humans=sim.n_humans, max_steps=sim.max_steps, v_max=sim.v_max)
 
 
 def load_checkpoint(path: Path, cfg: OfflineConfig, sim: SimConfig, device: torch.device) -> dict:

@@ -208,7 +208,8 @@ def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None =
     n_updates = max(1, cfg.total_steps // (cfg.n_envs * cfg.n_steps))
     history: dict[str, list] = {"update": [], "steps": [], "episode_return": [], "policy": [], "value": [],
                                 "entropy": [], "val_update": [], "val_success_rate": [], "val_reward": []}  # fmt: skip
-    best: tuple[tuple[float, float], dict] | None = None  # (success, reward), weights
+    keep_best = validation is not None and cfg.checkpoint == "best_validation"
+    best: tuple[tuple[float, float], dict, int] | None = None  # (success, reward), weights, update
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
         rng = np.random.default_rng(cfg.seed)
@@ -229,12 +230,10 @@ def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None =
                 history["val_success_rate"].append(result.summary["success_rate"])
                 history["val_reward"].append(result.summary["reward"])
                 score = (result.summary["success_rate"], result.summary["reward"])
-                if best is None or score > best[0]:
-                    best = (score, {k: v.detach().clone() for k, v in model.state_dict().items()})
-                    history["selected_update"] = [i]
-    if cfg.checkpoint == "best_validation" and best is not None:
+                if keep_best and (best is None or score > best[0]):
+                    best = (score, {k: v.detach().clone() for k, v in model.state_dict().items()}, i)
+    if best is not None:
         model.load_state_dict(best[1])
-    else:
-        history["selected_update"] = [n_updates]
+    history["selected_update"] = [best[2] if best is not None else n_updates]
     model.eval()
     return model, history
