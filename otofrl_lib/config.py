@@ -220,6 +220,9 @@ class OfflineConfig:
     checkpoint_every: int = positive("updates between checkpoints (resume point)", 500)
     seed: int = non_negative("seed of batch sampling, initialisation and dropout", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
+    precision: str = one_of("matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', or "
+                            "'bf16' autocast (fp32 weights, losses and action distributions; README)", "fp32",
+                            ("fp32", "bf16"))  # fmt: skip
 
 
 def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:

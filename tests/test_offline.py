@@ -87,3 +87,24 @@ def test_pretraining_learns_and_records_validation(padded, tmp_path):
     assert run.history["val_update"] == [3 * i for i in range(1, 21)]
     errors = offline.holdout_errors(run.rtgp, train, held)
     assert set(errors) == {"rtgp_mse", "constant_mse"} and errors["rtgp_mse"] > 0
+
+
+def test_bf16_updates_track_fp32_and_resume_across_precisions(padded, tmp_path):
+    w = TrajectoryWindows(padded, TINY.context, TINY.gamma)
+    exact = offline.pretrain(w, SIM, TINY, tmp_path / "fp32", progress=False)
+    bf16 = offline_config(**{**TINY.__dict__, "precision": "bf16"})
+    mixed = offline.pretrain(w, SIM, bf16, tmp_path / "bf16", progress=False)
+    # Same batches and dropout draws; only the rounding of the matrix products differs.
+    np.testing.assert_allclose(mixed.history["dt_loss"], exact.history["dt_loss"], rtol=0.05)
+    np.testing.assert_allclose(mixed.history["rtgp_loss"], exact.history["rtgp_loss"], rtol=0.05)
+    assert not torch.equal(_weights(mixed), _weights(exact))
+    assert all(p.dtype == torch.float32 for p in mixed.dt.parameters())  # the weights stay fp32
+    # Precision is how the updates are computed, not what is trained: a checkpoint resumes under either.
+    offline.pretrain(w, SIM, TINY, tmp_path / "switch", stop_after=3, progress=False)
+    resumed = offline.pretrain(w, SIM, bf16, tmp_path / "switch", progress=False)
+    assert resumed.update == TINY.updates
+
+
+def test_unknown_precision_is_refused_with_the_allowed_values():
+    with pytest.raises(ValueError, match="precision.*fp32.*bf16"):
+        offline_config(precision="fp16")

@@ -129,3 +129,23 @@ def test_odt_pretrains_and_fine_tunes_end_to_end(windows):
     first_entropy, first_temperature = result.history["odt_entropy"][0], result.history["odt_temperature"][0]
     assert first_entropy != learner.model.target_entropy
     assert (first_temperature - start_temperature) * (first_entropy - learner.model.target_entropy) < 0
+
+
+def test_bf16_online_updates_track_fp32(windows):
+    """The DT, RTGP and ODT updates under a bf16 autocast follow their fp32 losses on the same draws."""
+    cfg = online_config(transitions=100, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=2,
+                        rtgp_updates_per_iteration=2)  # fmt: skip
+    bf16 = offline_config(**{**OFF.__dict__, "precision": "bf16"})
+    losses = {}
+    for off in (OFF, bf16):
+        torch.manual_seed(0)
+        dt, rtgp = offline.build_models(off, SIM)
+        learner = online.OtofrlLearner(dt, rtgp, cfg, off, target_return=1.0, max_steps=SIM.max_steps)
+        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, off.context,
+                                      off.gamma, HORIZON)  # fmt: skip
+        otofrl = learner.train_iteration(replay, np.random.default_rng(0))
+        odt_learner, _ = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5, progress=False)
+        losses[off.precision] = otofrl | odt_learner.update(windows.sample(8, np.random.default_rng(1)))
+    for key, exact in losses["fp32"].items():
+        assert np.isfinite(losses["bf16"][key]), key
+        assert losses["bf16"][key] == pytest.approx(exact, rel=0.05, abs=1e-3), key

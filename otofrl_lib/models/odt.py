@@ -63,8 +63,10 @@ class SquashedGaussian:
             raise ValueError(f"mean {tuple(mean.shape)} and log_std {tuple(log_std.shape)}: expected equal [..., A] shapes")
         if not v_max > 0.0:
             raise ValueError(f"v_max = {v_max!r}: expected > 0")
-        self.mean = mean
-        self.log_std = log_std
+        # At least fp32 whatever produced them (a bf16 autocast): densities and tanh need it.
+        precision = torch.promote_types(mean.dtype, torch.float32)
+        self.mean = mean.to(precision)
+        self.log_std = log_std.to(precision)
         self.v_max = float(v_max)
 
     def _log_prob_pre_tanh(self, u: torch.Tensor) -> torch.Tensor:  # [..., A] -> [...]

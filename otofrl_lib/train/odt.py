@@ -28,7 +28,7 @@ from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, tempera
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.train.offline import make_optimizer, resolve_device, to_tensors
+from otofrl_lib.train.offline import autocast, make_optimizer, resolve_device, to_tensors
 from otofrl_lib.train.online import Learner
 
 
@@ -58,7 +58,8 @@ class OdtLearner(Learner):
     def update(self, windows: dict[str, np.ndarray]) -> dict[str, float]:
         """One policy step and one temperature step on a mini-batch of windows."""
         self.model.train()
-        losses = odt_losses(self.model, to_tensors(windows, self.device))
+        with autocast(self.device, self.off.precision):
+            losses = odt_losses(self.model, to_tensors(windows, self.device))
         self.opt.zero_grad(set_to_none=True)
         losses["loss"].backward()
         torch.nn.utils.clip_grad_norm_(self.model.policy_parameters(), self.off.grad_clip)

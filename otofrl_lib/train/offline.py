@@ -43,6 +43,12 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def autocast(device: torch.device, precision: str):
+    """The forward passes of an update under ``precision``: 'bf16' runs matrix products in bfloat16 (weights,
+    gradients and optimiser state stay fp32; the losses are computed in fp32), 'fp32' changes nothing."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
 def build_models(cfg: OfflineConfig, sim: SimConfig) -> tuple[DecisionTransformer, RTGP]:
     max_timestep = sim.max_steps + 1
     dt = DecisionTransformer(DTConfig(n_humans=sim.n_humans, hidden=cfg.hidden, n_layers=cfg.dt_layers,
@@ -145,12 +151,12 @@ def save_atomic(path: Path, state: dict) -> None:
 
 
 def resume_identity(cfg, **context) -> dict:
-    """What must match for a checkpoint to be resumed: the config but its length, cadence and
-    device (the fields ``updates``, ``eval_every``, ``eval_episodes``, ``checkpoint_every``,
-    ``device``), and the ``context`` it was trained in."""
+    """What must match for a checkpoint to be resumed: the config but its length, cadence, device
+    and arithmetic (the fields ``updates``, ``eval_every``, ``eval_episodes``, ``checkpoint_every``,
+    ``device``, ``precision``), and the ``context`` it was trained in."""
     ident = dataclasses.asdict(cfg) | context
-    for key in ("updates", "eval_every", "eval_episodes", "checkpoint_every", "device"):
-        ident.pop(key)
+    for key in ("updates", "eval_every", "eval_episodes", "checkpoint_every", "device", "precision"):
+        ident.pop(key, None)
     return ident
 
 
@@ -230,8 +236,10 @@ def pretrain(
         while run.update < end:
             dt.train(), rtgp.train()
             batch = to_tensors(windows.sample(cfg.batch_size, rng), device)
-            dt_value = apply_update(dt, dt_opt, dt_sched, dt_loss(dt, batch), cfg.grad_clip)
-            rtgp_value = apply_update(rtgp, rtgp_opt, rtgp_sched, rtgp_loss(rtgp, batch), cfg.grad_clip)
+            with autocast(device, cfg.precision):
+                losses = dt_loss(dt, batch), rtgp_loss(rtgp, batch)
+            dt_value = apply_update(dt, dt_opt, dt_sched, losses[0], cfg.grad_clip)
+            rtgp_value = apply_update(rtgp, rtgp_opt, rtgp_sched, losses[1], cfg.grad_clip)
             run.update += 1
             run.history["update"].append(run.update)
             run.history["dt_loss"].append(dt_value)

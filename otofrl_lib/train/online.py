@@ -40,7 +40,7 @@ from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
-from otofrl_lib.train.offline import apply_update, dt_loss, make_optimizer, save_atomic, to_tensors
+from otofrl_lib.train.offline import apply_update, autocast, dt_loss, make_optimizer, save_atomic, to_tensors
 
 
 class Learner(ABC):
@@ -81,7 +81,7 @@ class OtofrlLearner(Learner):
     def __init__(self, dt: DecisionTransformer, rtgp: RTGP, cfg: OnlineConfig, offline: OfflineConfig,
                  *, target_return: float, max_steps: int, name: str = "OTOFRL"):  # fmt: skip
         self.dt, self.rtgp, self.cfg, self.name = dt, rtgp, cfg, name
-        self.gamma, self.clip = offline.gamma, offline.grad_clip
+        self.gamma, self.clip, self.precision = offline.gamma, offline.grad_clip, offline.precision
         self.target_return, self.max_steps = target_return, max_steps
         # No warm-up online: the models arrive trained, at the step sizes of their timescales.
         self.dt_opt, self.dt_sched = make_optimizer(dt.parameters(), cfg.dt_learning_rate, offline.weight_decay, 0)
@@ -104,9 +104,12 @@ class OtofrlLearner(Learner):
     def rtgp_update(self, replay: HybridReplay, rng: np.random.Generator) -> float:
         """One fast-timescale step on individual transitions; refreshes their priorities."""
         windows, picks = replay.sample(self.cfg.batch_size, rng)
-        b = to_tensors(windows, next(self.rtgp.parameters()).device)
+        device = next(self.rtgp.parameters()).device
+        b = to_tensors(windows, device)
         self.rtgp.train()
-        pred = self.rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"])[:, -1]  # [B]
+        with autocast(device, self.precision):
+            pred = self.rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"])[:, -1]
+        pred = pred.float()  # [B]
         target = b["returns_to_go"][:, -1]  # [B], G_t of the transition the window ends at
         loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, (pred - target).pow(2).mean(), self.clip)
         replay.update_errors(picks, (pred - target).abs().detach().cpu().numpy())
@@ -116,8 +119,11 @@ class OtofrlLearner(Learner):
         """One slow-timescale step on K-step trajectory segments (eq. 16)."""
         windows, _ = replay.sample(self.cfg.batch_size, rng)
         self.dt.train()
-        b = to_tensors(windows, next(self.dt.parameters()).device)
-        return apply_update(self.dt, self.dt_opt, self.dt_sched, dt_loss(self.dt, b), self.clip)
+        device = next(self.dt.parameters()).device
+        b = to_tensors(windows, device)
+        with autocast(device, self.precision):
+            loss = dt_loss(self.dt, b)
+        return apply_update(self.dt, self.dt_opt, self.dt_sched, loss, self.clip)
 
     def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
         losses = {}
