@@ -54,6 +54,9 @@ offline:
   checkpoint_every: 500
   seed: 0
   device: auto
+  # bf16 autocast: 1.6x (DT) and 2.4x (RTGP) faster updates on this CPU, same losses (README);
+  # use fp32 on a CPU without bf16 matrix units.
+  precision: bf16
 
 evaluation:
   n_episodes: 500

@@ -8,7 +8,8 @@ reward, goal renewal and robot-frame rotation). It says what batching buys over 
 it replaces. The reference uses ``math`` where CrowdNav uses ``np.linalg.norm``, so if
 anything it is faster than CrowdNav.
 
-``train``: DT, RTGP and CQL updates per second, and the DT's evaluation throughput.
+``train``: DT, RTGP and CQL updates per second (DT and RTGP in fp32 and in bf16), and the DT's
+evaluation throughput.
 ``baselines``: decisions per second of SARL's and LSTM-RL's 81-action lookahead, batched
 against one action at a time (CrowdNav's loop), with a check that both choose alike; and
 DS-RNN's PPO in environment steps per second, collecting alone and with its updates.
@@ -205,7 +206,8 @@ def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_step
 
 
 def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
-    """DT and RTGP training updates per second at the paper's batch 256, and evaluation
+    """DT and RTGP training updates per second at the paper's batch 256, in fp32 and under
+    ``offline.precision`` 'bf16' (the ratio of the two measured back to back), and evaluation
     throughput of the DT policy on the test scenarios (one batched rollout)."""
     import torch
 
@@ -232,15 +234,19 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
         opt, sched = offline.make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
                                             off_cfg.warmup_updates)
         model.train()
+        for precision in ("fp32", "bf16"):  # offline.precision, back to back on the same model
 
-        def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched):
-            for _ in range(count):
-                offline.apply_update(model, opt, sched, loss_fn(model, batch), off_cfg.grad_clip)
-            if device.type == "cuda":
-                torch.cuda.synchronize()
+            def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched, precision=precision):
+                for _ in range(count):
+                    with offline.autocast(device, precision):
+                        loss = loss_fn(model, batch)
+                    offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip)
+                if device.type == "cuda":
+                    torch.cuda.synchronize()
 
-        timing = _timed(run, steps, warmup, min_seconds=0.0)
-        rates[name] = {"updates_per_s": timing["steps"] / timing["seconds"], **timing}
+            timing = _timed(run, steps, warmup, min_seconds=0.0)
+            rates[f"{name}_{precision}"] = {"updates_per_s": timing["steps"] / timing["seconds"], **timing}
+        rates[f"{name}_bf16_speedup"] = rates[f"{name}_bf16"]["updates_per_s"] / rates[f"{name}_fp32"]["updates_per_s"]
     policy = DecisionTransformerPolicy(dt.eval(), max_steps=sim_cfg.max_steps, gamma=off_cfg.gamma, target_return=1.0)
     start = time.perf_counter()
     result = evaluate(policy, sim_cfg, config.eval_config(n_episodes=eval_episodes, batch_size=eval_episodes))
@@ -248,13 +254,15 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     rates["cql"] = _cql_updates_per_s(steps, warmup)
     out = {
         "benchmark": "train", "device": str(device), "batch_size": batch_size, "torch_threads": torch.get_num_threads(),
-        "dt_updates_per_s": rates["dt"]["updates_per_s"], "rtgp_updates_per_s": rates["rtgp"]["updates_per_s"],
+        "dt_updates_per_s": rates["dt_fp32"]["updates_per_s"], "rtgp_updates_per_s": rates["rtgp_fp32"]["updates_per_s"],
+        "dt_bf16_speedup": rates["dt_bf16_speedup"], "rtgp_bf16_speedup": rates["rtgp_bf16_speedup"],
         "cql_updates_per_s": rates["cql"]["updates_per_s"],
         "updates": rates, "eval_episodes": eval_episodes, "eval_seconds": seconds,
         "eval_episodes_per_s": eval_episodes / seconds, "eval_env_steps_per_s": result.summary["transitions"] / seconds,
     }  # fmt: skip
     print(f"DT   {out['dt_updates_per_s']:.2f} updates/s, RTGP {out['rtgp_updates_per_s']:.2f} updates/s "
-          f"(batch {batch_size}, {device}), CQL {out['cql_updates_per_s']:.2f} updates/s; "
+          f"(batch {batch_size}, {device}, fp32; bf16 {out['dt_bf16_speedup']:.2f}x and "
+          f"{out['rtgp_bf16_speedup']:.2f}x faster), CQL {out['cql_updates_per_s']:.2f} updates/s; "
           f"evaluation {out['eval_episodes_per_s']:.1f} episodes/s")  # fmt: skip
     return out
 
