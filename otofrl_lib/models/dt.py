@@ -243,8 +243,7 @@ def masked_action_mse(
 
     Averaging over components rather than summing them only rescales eq. 16 by 1/2. Padded
     entries are selected away, not multiplied by 0, so non-finite padding cannot leak in.
-    The error is taken in fp32 whatever precision produced ``pred``.
     """
     real = mask.unsqueeze(-1).expand_as(pred)  # [B, K, 2]
-    error = torch.where(real, pred.float() - target, 0.0)  # [B, K, 2], selected before squaring
+    error = torch.where(real, pred - target, 0.0)  # [B, K, 2], selected before squaring
     return (error**2).sum() / real.sum().clamp(min=1)

@@ -243,7 +243,6 @@ class RTGP(nn.Module):
 
 
 def masked_mse(pred: Tensor, target: Tensor, mask: Tensor) -> Tensor:
-    """Eq. (15)'s loss: mean of (G_t - R̂_t)^2 over the real steps; pred, target, mask [B, K]; in fp32
-    whatever precision produced ``pred``."""
-    squared = torch.where(mask, (target - pred.float()) ** 2, 0.0)  # [B, K]
+    """Eq. (15)'s loss: mean of (G_t - R̂_t)^2 over the real steps; pred, target, mask [B, K]."""
+    squared = torch.where(mask, (target - pred) ** 2, 0.0)  # [B, K]
     return squared.sum() / mask.sum().clamp(min=1)  # []

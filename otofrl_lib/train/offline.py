@@ -44,8 +44,9 @@ def resolve_device(name: str) -> torch.device:
 
 
 def autocast(device: torch.device, precision: str):
-    """The forward passes of an update under ``precision``: 'bf16' runs matrix products in bfloat16 (weights,
-    gradients and optimiser state stay fp32; the losses are computed in fp32), 'fp32' changes nothing."""
+    """The forward passes of an update under ``precision``: 'bf16' runs matrix products in bfloat16, 'fp32'
+    changes nothing. Weights, gradients and optimiser states stay fp32, and so do the losses: a bf16
+    prediction meets an fp32 target, and type promotion makes the error fp32."""
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
 
 
