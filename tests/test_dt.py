@@ -172,3 +172,27 @@ def test_overfits_a_tiny_dataset():
         optimizer.step()
         losses.append(loss.item())
     assert losses[-1] <= 0.1 * losses[0], (losses[0], losses[-1])
+
+
+def test_states_are_standardised_by_the_set_statistics_and_saved_with_the_weights():
+    g = torch.Generator().manual_seed(3)
+    mean = torch.randn(TINY.state_dim, generator=g)
+    std = torch.rand(TINY.state_dim, generator=g) + 0.5
+    x = _inputs()
+    standardised = ((x["states"].reshape(B, K, -1) - mean) / std).reshape(x["states"].shape)
+    plain, model = _model(), _model()
+    model.set_state_statistics(mean, std)
+    torch.testing.assert_close(model(**x), plain(**{**x, "states": standardised}))
+    restored = _model(seed=1)
+    restored.load_state_dict(model.state_dict())
+    torch.testing.assert_close(restored(**x), model(**x))
+
+
+@pytest.mark.parametrize("mean, std, message", [
+    (torch.zeros(3), torch.ones(3), "expected"),
+    (torch.zeros(TINY.state_dim), torch.zeros(TINY.state_dim), "std > 0"),
+    (torch.full((TINY.state_dim,), math.nan), torch.ones(TINY.state_dim), "finite"),
+])  # fmt: skip
+def test_bad_state_statistics_are_refused(mean, std, message):
+    with pytest.raises(ValueError, match=message):
+        _model().set_state_statistics(mean, std)

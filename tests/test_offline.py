@@ -108,3 +108,18 @@ def test_bf16_updates_track_fp32_and_resume_across_precisions(padded, tmp_path):
 def test_unknown_precision_is_refused_with_the_allowed_values():
     with pytest.raises(ValueError, match="precision.*fp32.*bf16"):
         offline_config(precision="fp16")
+
+
+def test_state_statistics_cover_the_real_steps_and_centre_constant_features(padded, tmp_path):
+    w = TrajectoryWindows(padded, TINY.context, TINY.gamma)
+    mean, std = w.state_statistics()
+    real = padded["observations"][padded["mask"]].reshape(int(padded["mask"].sum()), -1).astype(np.float64)
+    np.testing.assert_allclose(mean, real.mean(0), rtol=1e-5, atol=1e-6)
+    constant = real.std(0) < 1e-6  # the radii and v_pref
+    assert constant.any() and np.all(std[constant] == 1.0)
+    np.testing.assert_allclose(std[~constant], real.std(0)[~constant], rtol=1e-5)
+    # Pre-training standardises by the data it trains on, and the checkpoint keeps them.
+    run = offline.pretrain(w, SIM, TINY, tmp_path, progress=False)
+    np.testing.assert_array_equal(run.dt.state_mean.numpy(), mean)
+    dt, _, _ = offline.load_pretrained(tmp_path, TINY, SIM)
+    np.testing.assert_array_equal(dt.state_std.numpy(), std)

@@ -55,6 +55,13 @@ class TrajectoryWindows:
     def n_transitions(self) -> int:
         return len(self.episode_of)
 
+    def state_statistics(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std of every flattened state feature over the real steps, [N * 13] each. A constant
+        feature (a radius, v_pref) gets std 1: standardising it only centres it."""
+        flat = self.states[self.mask].reshape(self.n_transitions, -1)  # [T, N * 13]
+        mean, std = flat.mean(0, dtype=np.float64), flat.std(0, dtype=np.float64)
+        return mean.astype(np.float32), np.where(std > 1e-6, std, 1.0).astype(np.float32)
+
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """``batch_size`` windows ending at uniformly drawn transitions."""
         pick = rng.integers(self.n_transitions, size=batch_size)

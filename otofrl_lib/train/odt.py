@@ -93,7 +93,9 @@ def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
     """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online)."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(off.seed)
-        model = build_odt(off, on, sim).to(resolve_device(off.device))
+        model = build_odt(off, on, sim)
+        model.set_state_statistics(*windows.state_statistics())
+        model.to(resolve_device(off.device))
         learner = OdtLearner(model, off, on, learning_rate=off.learning_rate, warmup_updates=off.warmup_updates,
                              eval_target=eval_target, max_steps=sim.max_steps)  # fmt: skip
         rng = np.random.default_rng(off.seed)

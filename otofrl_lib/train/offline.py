@@ -208,6 +208,7 @@ def pretrain(
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
         dt, rtgp = build_models(cfg, sim)
+        dt.set_state_statistics(*windows.state_statistics())
         dt.to(device), rtgp.to(device)
         dt_opt, dt_sched = make_optimizer(dt.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates)
         rtgp_opt, rtgp_sched = make_optimizer(rtgp.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates)
