@@ -72,6 +72,8 @@ stages:
           cache: false
       - data/metrics/avoidance_gain.json:
           cache: false
+      - data/metrics/return_token_sweep.json:
+          cache: false
     plots:
       - figures/offline_curves.png:
           cache: false
