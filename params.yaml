@@ -87,7 +87,7 @@ online:
   seed: 0
 
 cql:
-  updates: 100000
+  updates: 10000
   batch_size: 256
   hidden: 256
   layers: 3
@@ -100,8 +100,9 @@ cql:
   cql_temperature: 1.0
   lagrange: false
   target_action_gap: 5.0
-  bc_updates: 10000
-  eval_every: 10000
+  bc_updates: 1000
+  standardize_states: true
+  eval_every: 1000
   eval_episodes: 100
   checkpoint_every: 5000
   seed: 0

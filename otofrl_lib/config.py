@@ -281,11 +281,11 @@ def online_variants(online: dict | None, ablations: dict | None) -> dict[str, On
 class CQLConfig:
     """Continuous CQL (Kumar et al. 2020) on D_p: SAC with twin critics and the conservative penalty.
 
-    Defaults follow the CQL authors' D4RL locomotion settings where our paper is silent;
-    the batch and discount are the paper's ("the same dataset and training parameters").
+    Defaults follow the CQL authors' D4RL locomotion settings where our paper is silent; the
+    budget, batch and discount are our algorithm's ("the same dataset and training parameters").
     """
 
-    updates: int = positive("gradient steps (the authors run 10^6; see README)", 100_000)
+    updates: int = positive("gradient steps (paper: our algorithm's 10^4 offline updates; the authors run 10^6)", 10_000)
     batch_size: int = positive("transitions per update (paper: 256)", 256)
     hidden: int = positive("width of every hidden layer, actor and critics (CQL: 256)", 256)
     layers: int = positive("hidden layers of the actor and of each critic (CQL: 3)", 3)
@@ -298,8 +298,10 @@ class CQLConfig:
     cql_temperature: float = positive("temperature of the log-sum-exp (CQL: 1)", 1.0)
     lagrange: bool = plain("tune the penalty weight by dual descent towards target_action_gap (CQL's Lagrangian variant)", False)
     target_action_gap: float = plain("the Lagrangian's threshold tau on the penalty (CQL: 5 on locomotion rewards)", 5.0)
-    bc_updates: int = non_negative("first updates whose actor loss is behaviour cloning (CQL: policy_eval_start)", 10_000)
-    eval_every: int = positive("updates between validation rollouts (learning curve)", 10_000)
+    bc_updates: int = non_negative("first updates whose actor loss is behaviour cloning (CQL's policy_eval_start; "
+                                   "here our algorithm's 1000 warm-up updates)", 1_000)
+    standardize_states: bool = plain("standardise states by the dataset's mean and std (CORL's normalize)", True)
+    eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 5_000)
     seed: int = non_negative("seed of initialisation, sampling and the policy's draws", 0)

@@ -135,3 +135,22 @@ def test_a_foreign_or_corrupt_checkpoint_is_refused(tmp_path, episodes):
     (tmp_path / cql.CHECKPOINT).write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="not a readable CQL checkpoint"):
         cql.train_cql(data, SIM, cfg, run_dir=tmp_path, progress=False)
+
+
+def test_every_network_reads_states_standardised_by_the_data(episodes):
+    data = cql.transitions(episodes)
+    learner, _ = cql.train_cql(data, SIM, TINY, progress=False)
+    mean, std = data["states"].mean(0, dtype=np.float64), data["states"].std(0, dtype=np.float64)
+    constant = std < 1e-6  # radii and v_pref: centred only
+    for network in (learner.actor, learner.critic, learner.target):
+        np.testing.assert_allclose(network.standardize.mean.numpy(), mean, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(network.standardize.std.numpy()[~constant], std[~constant], rtol=1e-5)
+        assert np.all(network.standardize.std.numpy()[constant] == 1.0)
+    # A critic with the statistics equals one without them fed pre-standardised states.
+    s, a = torch.as_tensor(data["states"][:5]), torch.as_tensor(data["actions"][:5])
+    plain = TwinQ(s.shape[1], 2, TINY.hidden, TINY.layers)
+    plain.critics.load_state_dict(learner.critic.critics.state_dict())
+    torch.testing.assert_close(plain((s - learner.critic.standardize.mean) / learner.critic.standardize.std, a),
+                               learner.critic(s, a))  # fmt: skip
+    raw, _ = cql.train_cql(data, SIM, cql_config(dataclasses.asdict(TINY), standardize_states=False), progress=False)
+    assert bool((raw.actor.standardize.std == 1).all()) and bool((raw.critic.standardize.mean == 0).all())

@@ -120,6 +120,6 @@ def test_state_statistics_cover_the_real_steps_and_centre_constant_features(padd
     np.testing.assert_allclose(std[~constant], real.std(0)[~constant], rtol=1e-5)
     # Pre-training standardises by the data it trains on, and the checkpoint keeps them.
     run = offline.pretrain(w, SIM, TINY, tmp_path, progress=False)
-    np.testing.assert_array_equal(run.dt.state_mean.numpy(), mean)
+    np.testing.assert_array_equal(run.dt.standardize.mean.numpy(), mean)
     dt, _, _ = offline.load_pretrained(tmp_path, TINY, SIM)
-    np.testing.assert_array_equal(dt.state_std.numpy(), std)
+    np.testing.assert_array_equal(dt.standardize.std.numpy(), std)

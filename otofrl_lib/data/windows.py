@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from otofrl_lib.models.standardize import feature_statistics
+
 
 def returns_to_go(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> np.ndarray:
     """G_t = sum_{k >= t} gamma^(k - t) r_k per episode: [E, L] (zero on padding)."""
@@ -56,11 +58,9 @@ class TrajectoryWindows:
         return len(self.episode_of)
 
     def state_statistics(self) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and std of every flattened state feature over the real steps, [N * 13] each. A constant
-        feature (a radius, v_pref) gets std 1: standardising it only centres it."""
-        flat = self.states[self.mask].reshape(self.n_transitions, -1)  # [T, N * 13]
-        mean, std = flat.mean(0, dtype=np.float64), flat.std(0, dtype=np.float64)
-        return mean.astype(np.float32), np.where(std > 1e-6, std, 1.0).astype(np.float32)
+        """Mean and std of every flattened state feature over the real steps, [N * 13] each
+        (``models.standardize.feature_statistics``)."""
+        return feature_statistics(self.states[self.mask].reshape(self.n_transitions, -1))  # of [T, N * 13]
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """``batch_size`` windows ending at uniformly drawn transitions."""

@@ -20,6 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from otofrl_lib.models.standardize import Standardize
+
 
 @dataclass(frozen=True)
 class DTConfig:
@@ -114,10 +116,8 @@ class DecisionTransformer(nn.Module):
         self.ln_out = nn.LayerNorm(cfg.hidden)
         self.predict_action = nn.Linear(cfg.hidden, cfg.act_dim)
         # Chen et al. and online-dt standardise every state feature by the offline dataset's mean
-        # and std, fixed for good (``set_state_statistics``; the identity until it is called).
-        # Buffers: saved and loaded with the weights, never trained.
-        self.register_buffer("state_mean", torch.zeros(cfg.state_dim))
-        self.register_buffer("state_std", torch.ones(cfg.state_dim))
+        # and std (``set_state_statistics``).
+        self.standardize = Standardize(cfg.state_dim)
         self.apply(self._init_weights)
         # GPT-2 scales the projections that write into the residual stream by 1/sqrt(2 * layers).
         for block in self.blocks:
@@ -126,15 +126,7 @@ class DecisionTransformer(nn.Module):
 
     def set_state_statistics(self, mean, std) -> None:
         """Standardise states by ``mean`` and ``std`` ([N * F] each, e.g. ``TrajectoryWindows.state_statistics``)."""
-        mean = torch.as_tensor(mean, dtype=self.state_mean.dtype, device=self.state_mean.device)
-        std = torch.as_tensor(std, dtype=self.state_std.dtype, device=self.state_std.device)
-        if mean.shape != self.state_mean.shape or std.shape != self.state_std.shape:
-            raise ValueError(f"state statistics of shapes {tuple(mean.shape)} and {tuple(std.shape)}: "
-                             f"expected ({self.cfg.state_dim},) each")  # fmt: skip
-        if not (bool(torch.isfinite(mean).all()) and bool((std > 0).all()) and bool(torch.isfinite(std).all())):
-            raise ValueError("state statistics must be finite, with every std > 0")
-        self.state_mean.copy_(mean)
-        self.state_std.copy_(std)
+        self.standardize.set_statistics(mean, std)
 
     @staticmethod
     def _init_weights(module: nn.Module) -> None:
@@ -174,7 +166,7 @@ class DecisionTransformer(nn.Module):
         real = mask.unsqueeze(-1)  # [B, K, 1]
         # Zeroing padded inputs keeps garbage (inf, NaN, out-of-table timesteps) out of the
         # arithmetic: attention gives padded keys weight 0, but 0 * NaN is still NaN.
-        standardised = (states.reshape(b, k, self.cfg.state_dim) - self.state_mean) / self.state_std  # [B, K, N*F]
+        standardised = self.standardize(states.reshape(b, k, self.cfg.state_dim))  # [B, K, N*F]
         s = torch.where(real, standardised, 0.0)  # [B, K, N*F]
         a = torch.where(real, actions, 0.0)  # [B, K, 2]
         r = torch.where(real, returns_to_go.reshape(b, k, 1), 0.0)  # [B, K, 1]

@@ -15,8 +15,7 @@ backup, no entropy term). The first ``bc_updates`` actor updates clone the datas
 (the authors' policy_eval_start), the rest maximise min_i Q - temperature * log pi.
 
 Given a ``run_dir``, training checkpoints every ``checkpoint_every`` updates (networks,
-optimisers, temperatures, random states, history) and resumes from there: a run of 10^5
-updates outlasts a CPU session.
+optimisers, temperatures, random states, history) and resumes from there.
 """
 
 from __future__ import annotations
@@ -34,6 +33,7 @@ from tqdm.auto import tqdm
 from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
+from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.train.offline import read_checkpoint, resolve_device, resume_identity, save_atomic, to_tensors
 
@@ -86,6 +86,11 @@ class CQL:
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.critic_learning_rate)
         self.updates = 0
         self.train_seconds = 0.0  # wall time of the updates so far, over every resumed part
+
+    def set_state_statistics(self, mean, std) -> None:
+        """Standardise the states every network reads by ``mean`` and ``std`` ([S] each)."""
+        for network in (self.actor, self.critic, self.target):
+            network.standardize.set_statistics(mean, std)
 
     def alpha(self) -> torch.Tensor:
         """The penalty weight: fixed ``cql_alpha``, or the Lagrangian's dual variable."""
@@ -202,6 +207,8 @@ def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, ru
     with torch.random.fork_rng(devices=[]):  # initialisation and every draw, scoped and seeded
         torch.manual_seed(cfg.seed)
         learner = CQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
+        if cfg.standardize_states:
+            learner.set_state_statistics(*feature_statistics(data["states"]))
         rng = np.random.default_rng(cfg.seed)
         if path is not None and path.exists():
             state = read_checkpoint(path, _identity(cfg, data), device, "CQL")
