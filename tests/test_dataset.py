@@ -9,6 +9,7 @@ import pytest
 from otofrl_lib.config import dataset_config, sim_config
 from otofrl_lib.data import dataset, minari_store, stats
 from otofrl_lib.paths import repo_root
+from otofrl_lib.policies import OrcaPolicy
 from otofrl_lib.sim.crowd import COLLISION, SUCCESS, TIMEOUT
 
 SIM = sim_config()
@@ -37,6 +38,15 @@ def test_dataset_round_trip_keeps_seeds_and_world_infos(tmp_path):
         np.testing.assert_array_equal(a["observations"], b["observations"])
         np.testing.assert_array_equal(a["infos"]["human_positions"], b["infos"]["human_positions"])
         assert b["observations"].shape == (len(b["actions"]) + 1, SIM.n_humans, 13)
+
+
+def test_every_recorded_action_is_the_orca_policy_on_the_recorded_observation():
+    # The behaviour policy is a deterministic function of the observation: given s_t the
+    # dataset holds exactly one action, whatever the episode's return (README, on the DT).
+    episodes = dataset.collect(SIM, SMALL, progress=False)
+    observations = np.concatenate([ep["observations"][:-1] for ep in episodes])
+    actions = np.concatenate([ep["actions"] for ep in episodes])
+    np.testing.assert_array_equal(OrcaPolicy(safety_space=SMALL.safety_space).act(observations), actions)
 
 
 def test_different_first_scenario_gives_different_episodes():
