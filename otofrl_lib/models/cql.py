@@ -3,8 +3,9 @@
 Both read the flattened joint state s_t (N x 13 = 65 features, the DT's state input): CQL
 is a Markov method, with no history. Each standardises it by the dataset's statistics first
 (``Standardize``; CORL's ``normalize``), the identity until they are set. Sizes are the CQL
-authors' (3 hidden layers of 256, ReLU). The actor's log-std is clamped to [-20, 2] as in their SAC; its distribution is the
-same squashed Gaussian as ODT's (``models.odt.SquashedGaussian``), scaled to v_max.
+authors' (3 hidden layers of 256, ReLU). The actor's log-std is clamped to [-20, 2] as in
+their SAC; its distribution is the same squashed Gaussian as ODT's
+(``models.odt.SquashedGaussian``), scaled to v_max.
 """
 
 from __future__ import annotations
