@@ -154,3 +154,19 @@ def test_every_network_reads_states_standardised_by_the_data(episodes):
                                learner.critic(s, a))  # fmt: skip
     raw, _ = cql.train_cql(data, SIM, cql_config(dataclasses.asdict(TINY), standardize_states=False), progress=False)
     assert bool((raw.actor.standardize.std == 1).all()) and bool((raw.critic.standardize.mean == 0).all())
+
+
+def test_a_short_run_improves_the_validation_return():
+    # One human: the ORCA robot's data then mostly reach the goal, which an untrained actor does not.
+    sim = sim_config(n_humans=1)
+    data = cql.transitions(dataset.collect(sim, dataset_config(n_episodes=64, batch_size=64), progress=False))
+    cfg = cql_config(updates=400, batch_size=64, hidden=64, layers=2, cql_samples=4, bc_updates=100, eval_every=400,
+                     device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=16, batch_size=16)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.seed)  # train_cql initialises from the same seed
+        untrained = cql.CQL(cfg, data["states"].shape[1], 2, sim.v_max, torch.device("cpu"))
+    before = evaluate(untrained.policy(), sim, val, progress=False).summary
+    _, history = cql.train_cql(data, sim, cfg, validation=val, progress=False)
+    assert history["val_update"] == [cfg.updates]
+    assert history["val_reward"][-1] > before["reward"] + 0.3, (before, history["val_reward"])

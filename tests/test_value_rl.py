@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from otofrl_lib.config import eval_config, sim_config, value_rl_config
+from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.lstm_rl import LSTMRLValue
 from otofrl_lib.models.sarl import SARLValue
 from otofrl_lib.policies.value import ValuePolicy, holonomic_actions, propagate
@@ -150,3 +151,20 @@ def test_training_runs_end_to_end_and_is_deterministic(method):
         assert torch.equal(a, b)
     with pytest.raises(ValueError, match="allowed"):
         value_rl.build_value("DQN")
+
+
+@pytest.mark.parametrize("method", ["SARL", "LSTM-RL"])
+def test_a_short_run_improves_the_validation_return(method):
+    # One human; CrowdNav's 50 imitation epochs (after 10, LSTM-RL's values were still too flat
+    # to tell the actions apart, and the robot stood still).
+    sim = sim_config(n_humans=1)
+    cfg = value_rl_config(il_episodes=16, il_epochs=50, rl_episodes=8, n_envs=4, train_batches=4, batch_size=32,
+                          eval_every=8, device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=16, batch_size=16)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.seed)  # train_value_rl initialises from the same seed
+        untrained = value_rl.build_value(method)
+    before = evaluate(ValuePolicy(untrained, sim, cfg.gamma), sim, val, progress=False).summary
+    _, history = value_rl.train_value_rl(method, sim, cfg, validation=val, progress=False)
+    assert history["val_episode"] == [0, 8]
+    assert history["val_reward"][-1] > before["reward"] + 0.3, (before, history["val_reward"])
