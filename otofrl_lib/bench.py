@@ -57,14 +57,14 @@ def _timed(run, steps: int | None, warmup: int, min_seconds: float) -> dict:
 def _time_batched(batch_size: int, steps, warmup: int, min_seconds: float, cfg) -> dict:
     policy = OrcaPolicy()
     state = crowd.reset(scenarios.scenario_seed("train", np.arange(batch_size)), cfg)
-    next_index = batch_size
+    stream = crowd.ScenarioStream(cfg, first=batch_size)
 
     def run(n):
-        nonlocal state, next_index
+        nonlocal state
         for _ in range(n):
             action = policy.act(crowd.observation(state, cfg))
             state, out = crowd.step(state, action, cfg)
-            state, next_index = crowd.restart_finished(state, out.terminated | out.truncated, next_index, cfg)
+            state = crowd.restart_finished(state, out.terminated | out.truncated, stream)
 
     r = _timed(run, steps, warmup, min_seconds)
     return {**r, "steps_per_s": batch_size * r["steps"] / r["seconds"]}

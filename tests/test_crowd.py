@@ -412,11 +412,33 @@ def test_restart_finished_resets_only_the_finished_rows_on_the_next_scenarios():
     state = crowd.reset(scenarios.scenario_seed("train", np.arange(4)), cfg)
     state, _ = crowd.step(state, np.full((4, 2), 0.5), cfg)
     done = np.array([False, True, False, True])
-    restarted, next_index = crowd.restart_finished(state, done, 4, cfg)
+    stream = crowd.ScenarioStream(cfg, first=4)
+    restarted = crowd.restart_finished(state, done, stream)
     fresh = crowd.reset(scenarios.scenario_seed("train", [4, 5]), cfg)
-    assert next_index == 6
+    assert stream.next_index == 6
     for name in vars(state):
         np.testing.assert_array_equal(getattr(restarted, name)[~done], getattr(state, name)[~done], err_msg=name)
         np.testing.assert_array_equal(getattr(restarted, name)[done], getattr(fresh, name), err_msg=name)
-    unchanged, next_index = crowd.restart_finished(restarted, np.zeros(4, bool), 6, cfg)
-    assert unchanged is restarted and next_index == 6
+    unchanged = crowd.restart_finished(restarted, np.zeros(4, bool), stream)
+    assert unchanged is restarted and stream.next_index == 6
+
+
+def test_scenario_stream_hands_out_the_scenarios_in_order_across_its_blocks():
+    cfg = config.sim_config()
+    stream = crowd.ScenarioStream(cfg, first=10, split="val", block=3)
+    taken = [stream.take(n) for n in (2, 1, 5, 0, 3)]  # the third take needs more than a block
+    direct = crowd.reset(scenarios.scenario_seed("val", 10 + np.arange(11)), cfg)
+    assert stream.next_index == 21
+    for name in vars(direct):
+        joined = np.concatenate([getattr(t, name) for t in taken])
+        np.testing.assert_array_equal(joined, getattr(direct, name), err_msg=name)
+
+
+def test_scenario_stream_rejects_bad_arguments():
+    cfg = config.sim_config()
+    with pytest.raises(ValueError, match="block = 0"):
+        crowd.ScenarioStream(cfg, block=0)
+    with pytest.raises(ValueError, match="unknown split 'dev'"):
+        crowd.ScenarioStream(cfg, split="dev")
+    with pytest.raises(ValueError, match="index -1 out of range"):
+        crowd.ScenarioStream(cfg, first=-1)

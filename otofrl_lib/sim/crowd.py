@@ -10,6 +10,7 @@ exist exactly once. Everything that is random is keyed by the scenario seed
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -40,6 +41,14 @@ class CrowdState:
     @property
     def batch_size(self) -> int:
         return len(self.seed)
+
+    def rows(self, rows: slice) -> "CrowdState":
+        """The environments ``rows``, as a state of their own (views)."""
+        return CrowdState(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
+
+    def concatenate(self, other: "CrowdState") -> "CrowdState":
+        """This state's environments followed by ``other``'s."""
+        return CrowdState(**{f.name: np.concatenate([getattr(self, f.name), getattr(other, f.name)]) for f in fields(self)})
 
     def put_rows(self, rows: np.ndarray, fresh: "CrowdState") -> "CrowdState":
         """A copy with rows ``rows`` replaced by the rows of ``fresh`` (autoreset of finished envs)."""
@@ -81,18 +90,48 @@ def reset(seeds, cfg: SimConfig) -> CrowdState:
     )
 
 
-def restart_finished(state: CrowdState, done: np.ndarray, next_index: int, cfg: SimConfig,
-                     split: str = "train") -> tuple[CrowdState, int]:  # fmt: skip
-    """Environments where ``done`` [B] start scenarios ``next_index``, ``next_index + 1``, ... of
-    ``split`` (in row order); returns the state and the next unused index.
+class ScenarioStream:
+    """Initial states of scenarios ``first``, ``first + 1``, ... of ``split``, handed out in order.
 
-    Only finished rows are reset (a reset of all 1024 costs about three steps).
+    A reset has a fixed cost of ~0.35 ms per call (its loops run over humans and rejection
+    rounds), as much as ~12 environments' own cost. The ~25 of 1024 environments that finish
+    in a step would pay it every step; resetting ``block`` scenarios ahead pays it once per
+    block (``python -m otofrl_lib.bench sim``: 9 % more steps per second at B = 1024). A
+    scenario is a pure function of its seed, so what comes out is the same either way.
+    """
+
+    def __init__(self, cfg: SimConfig, first: int = 0, split: str = "train", block: int = 256):
+        if block < 1:
+            raise ValueError(f"ScenarioStream block = {block}: must be >= 1")
+        scenarios.scenario_seed(split, first)  # fails here, naming the split or index, if either is bad
+        self.cfg, self.split, self.block = cfg, split, block
+        self.next_index = first  # the next scenario take() hands out
+        self._ahead: CrowdState | None = None  # reset ahead; its rows from _used on are scenarios next_index, ...
+        self._used = 0
+
+    def take(self, n: int) -> CrowdState:
+        """The next ``n`` scenarios' initial states [n] (views into the block reset ahead)."""
+        have = 0 if self._ahead is None else self._ahead.batch_size - self._used
+        if self._ahead is None or have < n:
+            first_new = self.next_index + have
+            fresh = reset(scenarios.scenario_seed(self.split, first_new + np.arange(max(self.block, n - have))), self.cfg)
+            self._ahead = fresh if have == 0 else self._ahead.rows(slice(self._used, None)).concatenate(fresh)
+            self._used = 0
+        out = self._ahead.rows(slice(self._used, self._used + n))
+        self._used += n
+        self.next_index += n
+        return out
+
+
+def restart_finished(state: CrowdState, done: np.ndarray, stream: ScenarioStream) -> CrowdState:
+    """Environments where ``done`` [B] start the next scenarios of ``stream`` (in row order).
+
+    Only finished rows are reset.
     """
     rows = np.flatnonzero(done)
     if len(rows) == 0:
-        return state, next_index
-    fresh = reset(scenarios.scenario_seed(split, next_index + np.arange(len(rows))), cfg)
-    return state.put_rows(rows, fresh), next_index + len(rows)
+        return state
+    return state.put_rows(rows, stream.take(len(rows)))
 
 
 def observation(state: CrowdState, cfg: SimConfig) -> np.ndarray:
@@ -197,6 +236,7 @@ def human_velocities(state: CrowdState, cfg: SimConfig) -> np.ndarray:
     return np.stack([new_x.reshape(n_h, n_env).T, new_y.reshape(n_h, n_env).T], axis=-1)
 
 
+@lru_cache(maxsize=None)
 def _pair_slots(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pairs j < k of n humans (first, second [P]) and, per neighbour slot of ``_others_index``,
     [M, N]: the pair p seen from its first human, or P + p seen from its second."""

@@ -84,7 +84,7 @@ class Collector:
     def __init__(self, model: DSRNN, sim: SimConfig, cfg: PPOConfig):
         self.model, self.sim, self.cfg = model, sim, cfg
         self.device = next(model.parameters()).device
-        self.next_scenario = cfg.first_scenario + cfg.n_envs
+        self.scenarios = crowd.ScenarioStream(sim, first=cfg.first_scenario + cfg.n_envs)
         self.state = crowd.reset(scenarios.scenario_seed("train", cfg.first_scenario + np.arange(cfg.n_envs)), sim)
         self.obs = crowd.observation(self.state, sim)
         self.hidden = model.initial_hidden(cfg.n_envs, sim.n_humans, self.device)
@@ -130,7 +130,7 @@ class Collector:
             self.finished_returns += self.episode_return[done].tolist()
             self.episode_return[done] = 0.0
             self.masks = (~done).astype(np.float32)
-            self.state, self.next_scenario = crowd.restart_finished(self.state, done, self.next_scenario, sim)
+            self.state = crowd.restart_finished(self.state, done, self.scenarios)
             self.last_distance[done] = goal_distance(self.state)[done]
             self.obs = crowd.observation(self.state, sim)
         _, value, _ = self.model(self._tensor(self.obs), self.hidden, self._tensor(self.masks))
