@@ -23,13 +23,16 @@ setup: $(STAMP)
 repro: setup
 	dvc repro
 
-# Unit tests, then every notebook at its small default parameters.
+# Unit tests, then every notebook at its small default parameters. The notebooks' scratch
+# outputs go first: their checkpoints would let a rerun resume instead of training.
 test: setup
 	$(PY) -m pytest -q tests
+	rm -rf data/nb-scratch
 	$(PY) -m pytest -q --nbval-lax --nbval-kernel-name $(KERNEL) notebooks
 
 # The pipeline at tiny scale: each notebook with its own small defaults.
 smoke: setup
+	rm -rf data/nb-scratch
 	mkdir -p data/smoke
 	for nb in notebooks/[0-9]*.ipynb; do \
 	  papermill --kernel $(KERNEL) "$$nb" "data/smoke/$$(basename $$nb)" || exit 1; \

@@ -109,7 +109,9 @@ stages:
       - ablations
       - evaluation
     outs:
-      - data/checkpoints/online
+      # The resume checkpoints let an interrupted stage go on: persist keeps them when it reruns.
+      - data/checkpoints/online:
+          persist: true
       - data/executed/03_online_finetuning.ipynb
       - figures/table2_online.md:
           cache: false

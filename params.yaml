@@ -84,6 +84,7 @@ online:
   odt_temperature_learning_rate: 0.0001
   eval_every: 20
   eval_episodes: 100
+  checkpoint_every: 10
   seed: 0
 
 cql:

@@ -257,6 +257,7 @@ class OnlineConfig:
     odt_temperature_learning_rate: float = positive("Adam step size of ODT's log-temperature (online-dt: 1e-4)", 1e-4)
     eval_every: int = positive("iterations between validation rollouts (learning curves)", 20)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    checkpoint_every: int = positive("iterations between checkpoints of a run that can be resumed", 10)
     seed: int = non_negative("seed of sampling, exploration and dropout (models stay on offline.device)", 0)
 
 

@@ -117,8 +117,24 @@ class OnlineBuffer:
         while self.n_transitions > self.capacity:
             self.n_transitions -= len(self.episodes.popleft()["actions"])
             evicted += 1
-        self.source = EpisodeSource(_windows(list(self.episodes), self.context, self.gamma, self.horizon),
-                                    all_errors[evicted:])  # fmt: skip
+        self._rebuild(all_errors[evicted:])
+
+    def restore(self, episodes: list[dict], errors: np.ndarray | None) -> None:
+        """Hold exactly ``episodes`` with their ``errors`` (a saved buffer, see ``HybridReplay.state_dict``)."""
+        n_errors = 0 if errors is None else len(errors)
+        if n_errors != len(episodes):
+            raise ValueError(f"a saved online buffer of {len(episodes)} episodes came with {n_errors} errors")
+        self.episodes = deque(episodes)
+        self.n_transitions = sum(len(ep["actions"]) for ep in episodes)
+        if self.n_transitions > self.capacity:
+            raise ValueError(f"a saved online buffer of {self.n_transitions} transitions exceeds the capacity "
+                             f"{self.capacity}")  # fmt: skip
+        self.source = None
+        if episodes:
+            self._rebuild(np.asarray(errors, dtype=np.float64))
+
+    def _rebuild(self, errors: np.ndarray) -> None:
+        self.source = EpisodeSource(_windows(list(self.episodes), self.context, self.gamma, self.horizon), errors)
 
 
 @dataclass
@@ -173,6 +189,23 @@ class HybridReplay:
             rows = picks.source == tag
             if source is not None and rows.any():
                 source.errors[picks.episode[rows]] = errors[rows]
+
+    def state_dict(self) -> dict:
+        """What sampling has changed: D_o's episodes and every episode's latest RTGP error."""
+        return {"online_episodes": list(self.online.episodes),
+                "online_errors": None if self.online.source is None else self.online.source.errors.copy(),
+                "offline_errors": None if self.offline is None else self.offline.errors.copy()}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from ``state_dict()`` of a replay built on the same offline part."""
+        saved = state["offline_errors"]
+        if (saved is None) != (self.offline is None) or (saved is not None and len(saved) != self.offline.n_episodes):
+            held = "none" if saved is None else f"{len(saved)} episodes"
+            have = "none" if self.offline is None else f"{self.offline.n_episodes} episodes"
+            raise ValueError(f"the saved replay's offline part ({held}) is not this replay's ({have})")
+        if saved is not None:
+            self.offline.errors[:] = saved
+        self.online.restore(state["online_episodes"], state["online_errors"])
 
     def largest_error(self) -> float:
         """The error new episodes start with (novel = uncertain); 1 before any is known."""

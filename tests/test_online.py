@@ -149,3 +149,93 @@ def test_bf16_online_updates_track_fp32(windows):
     for key, exact in losses["fp32"].items():
         assert np.isfinite(losses["bf16"][key]), key
         assert losses["bf16"][key] == pytest.approx(exact, rel=0.05, abs=1e-3), key
+
+
+def _all_weights(learner):
+    return torch.cat([t.detach().flatten().float() for t in _tensors(learner.training_state())])
+
+
+def _tensors(state):
+    for key in sorted(state, key=str):
+        value = state[key]
+        if isinstance(value, dict):
+            yield from _tensors(value)
+        elif isinstance(value, torch.Tensor):
+            yield value
+
+
+def test_resume_after_interruption_equals_uninterrupted(windows, tmp_path):
+    cfg = online_config(transitions=600, episodes_per_iteration=2, batch_size=8, dt_updates_per_iteration=2,
+                        rtgp_updates_per_iteration=3, replay_capacity=250, eval_every=2, checkpoint_every=2)  # fmt: skip
+    small_val = eval_config(split="val", n_episodes=4, batch_size=4)
+
+    def go(path, stop_after=None):
+        dt, rtgp = fresh_models()
+        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
+                                      OFF.gamma, HORIZON)  # fmt: skip
+        learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=SIM.max_steps)
+        return online.finetune(learner, replay, SIM, cfg, validation=small_val, checkpoint=path,
+                               stop_after=stop_after, progress=False), replay  # fmt: skip
+
+    whole, whole_replay = go(None)
+    interrupted, _ = go(tmp_path / "run.pt", stop_after=3)  # an odd count: saved off the cadence
+    assert interrupted.history["iteration"][-1] == 3 < whole.history["iteration"][-1]
+    resumed, resumed_replay = go(tmp_path / "run.pt")
+    assert resumed.history == whole.history and resumed.online_transitions == whole.online_transitions
+    torch.testing.assert_close(_all_weights(resumed.learner), _all_weights(whole.learner), rtol=0, atol=0)
+    np.testing.assert_array_equal(resumed_replay.offline.errors, whole_replay.offline.errors)
+    np.testing.assert_array_equal(resumed_replay.online.source.errors, whole_replay.online.source.errors)
+    again, _ = go(tmp_path / "run.pt")  # finished: returned as it is, nothing trained
+    assert again.history == whole.history and again.learner.dt_sched.last_epoch == whole.learner.dt_sched.last_epoch
+
+
+def test_online_checkpoint_of_another_config_or_other_weights_is_refused(windows, tmp_path):
+    cfg = online_config(transitions=100, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
+                        rtgp_updates_per_iteration=1)  # fmt: skip
+    path = tmp_path / "run.pt"
+
+    def go(cfg, seed=0):
+        dt, rtgp = fresh_models(seed)
+        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
+                                      OFF.gamma, HORIZON)  # fmt: skip
+        learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=SIM.max_steps)
+        return online.finetune(learner, replay, SIM, cfg, checkpoint=path, stop_after=1, progress=False)
+
+    go(cfg)
+    with pytest.raises(offline.CheckpointError, match="online_fraction: checkpoint 0.5 vs config 0.25"):
+        go(online_config(**{**cfg.__dict__, "online_fraction": 0.25}))
+    with pytest.raises(offline.CheckpointError, match="start: checkpoint"):
+        go(cfg, seed=1)
+    go(online_config(**{**cfg.__dict__, "transitions": 200}))  # a longer budget goes on
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(offline.CheckpointError, match="run.pt: not a readable online checkpoint"):
+        go(cfg)
+
+
+def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp_path):
+    episodes = dataset.collect(SIM, dataset_config(n_episodes=16, batch_size=16), progress=False)
+    off = offline_config(**{**OFF.__dict__, "updates": 6, "checkpoint_every": 2})
+    cfg = online_config(transitions=200, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
+                        checkpoint_every=1)  # fmt: skip
+
+    def go(folder, stop_pretraining=None, stop_online=None):
+        learner, history = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5, checkpoint=folder / "pre.pt",
+                                            stop_after=stop_pretraining, progress=False)  # fmt: skip
+        if stop_pretraining is not None:
+            return None, history
+        replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
+        return online.finetune(learner, replay, SIM, cfg, checkpoint=folder / "online.pt", stop_after=stop_online,
+                               progress=False), history  # fmt: skip
+
+    whole, whole_history = go(tmp_path / "a")
+    go(tmp_path / "b", stop_pretraining=3)
+    go(tmp_path / "b", stop_online=1)
+    resumed, resumed_history = go(tmp_path / "b")
+    curves = [{k: v for k, v in h.items() if k != "update_seconds"} for h in (resumed_history, whole_history)]
+    assert curves[0] == curves[1] and len(whole_history["odt_nll"]) == len(resumed_history["update_seconds"]) == 6
+    assert resumed.history == whole.history  # exploration draws included: the generator was restored
+    torch.testing.assert_close(_all_weights(resumed.learner), _all_weights(whole.learner), rtol=0, atol=0)
+    other = online_config(**{**cfg.__dict__, "odt_init_temperature": 0.2})
+    with pytest.raises(offline.CheckpointError, match="online.odt_init_temperature: checkpoint 0.1 vs config 0.2"):
+        odt.pretrain_odt(windows, SIM, off, other, eval_target=0.5, checkpoint=tmp_path / "a" / "pre.pt",
+                         progress=False)  # fmt: skip

@@ -133,3 +133,23 @@ def test_errors_refresh_priorities_and_survive_rebuilds():
         if tag == ONLINE:
             assert online.source.errors[ep] == err
     assert online.source.errors[-1] == max(last.values())  # novel: the largest error known
+
+
+def test_state_dict_round_trip_and_a_foreign_offline_part_is_refused():
+    replay = HybridReplay(source(EPISODES), OnlineBuffer(10, CONTEXT, GAMMA, HORIZON), 0.5, UNIFORM)
+    replay.online.add(EPISODES[:2], np.array([2.0, 4.0]))
+    _, picks = replay.sample(8, np.random.default_rng(0))
+    replay.update_errors(picks, np.arange(8.0))
+    state = replay.state_dict()
+    copy = HybridReplay(source(EPISODES), OnlineBuffer(10, CONTEXT, GAMMA, HORIZON), 0.5, UNIFORM)
+    copy.load_state_dict(state)
+    np.testing.assert_array_equal(copy.offline.errors, replay.offline.errors)
+    np.testing.assert_array_equal(copy.online.source.errors, replay.online.source.errors)
+    assert copy.online.n_transitions == replay.online.n_transitions == 5
+    assert [ep["seed"] for ep in copy.online.episodes] == [ep["seed"] for ep in replay.online.episodes]
+    smaller = HybridReplay(source(EPISODES[:3]), OnlineBuffer(10, CONTEXT, GAMMA, HORIZON), 0.5, UNIFORM)
+    with pytest.raises(ValueError, match=r"offline part \(4 episodes\) is not this replay's \(3 episodes\)"):
+        smaller.load_state_dict(state)
+    tight = HybridReplay(source(EPISODES), OnlineBuffer(4, CONTEXT, GAMMA, HORIZON), 0.5, UNIFORM)
+    with pytest.raises(ValueError, match="5 transitions exceeds the capacity 4"):
+        tight.load_state_dict(state)

@@ -17,6 +17,9 @@ warm-up, clip) and online transition budget as OTOFRL; what differs is ODT's own
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import numpy as np
 import torch
 from tqdm.auto import tqdm
@@ -28,8 +31,13 @@ from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, tempera
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.train.offline import autocast, make_optimizer, resolve_device, to_tensors
+from otofrl_lib.train.offline import (autocast, make_optimizer, read_checkpoint, resolve_device, resume_identity,
+                                     save_atomic, to_tensors)
 from otofrl_lib.train.online import Learner
+
+
+# The online settings ODT's pre-training reads: the temperature's start and step size, the exploration seed.
+ODT_PRETRAINING_KEYS = ("odt_init_temperature", "odt_temperature_learning_rate", "seed")
 
 
 def build_odt(off: OfflineConfig, on: OnlineConfig, sim: SimConfig) -> OnlineDecisionTransformer:
@@ -87,10 +95,33 @@ class OdtLearner(Learner):
     def state_dict(self) -> dict:
         return {"odt": self.model.state_dict(), "eval_target": self.eval_target}
 
+    def training_state(self) -> dict:
+        return {"odt": self.model.state_dict(), "opt": self.opt.state_dict(), "sched": self.sched.state_dict(),
+                "temperature_opt": self.temperature_opt.state_dict(), "generator": self.generator.get_state()}  # fmt: skip
+
+    def load_training_state(self, state: dict) -> None:
+        self.model.load_state_dict(state["odt"])  # in place: the optimisers hold these very tensors
+        self.opt.load_state_dict(state["opt"])
+        self.sched.load_state_dict(state["sched"])
+        self.temperature_opt.load_state_dict(state["temperature_opt"])
+        self.generator.set_state(state["generator"])
+
 
 def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig, on: OnlineConfig, *,
-                 eval_target: float, progress: bool = True) -> tuple[OdtLearner, dict[str, list]]:  # fmt: skip
-    """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online)."""
+                 eval_target: float, checkpoint: str | Path | None = None, stop_after: int | None = None,
+                 progress: bool = True) -> tuple[OdtLearner, dict[str, list]]:  # fmt: skip
+    """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online)
+    and the curves (a value per update: losses, temperature, wall time ``update_seconds``).
+
+    ``checkpoint``: a file holding the learner, the random states, the update count and the
+    curves, written every ``off.checkpoint_every`` updates and at the end; a run that finds it
+    goes on from there (a checkpoint of another config is refused, naming the keys).
+    ``stop_after``: end after that many updates in total, as an interruption would.
+    """
+    identity = resume_identity(off, method="ODT", eval_target=eval_target, n_episodes=len(windows.lengths),
+                               n_humans=sim.n_humans, max_steps=sim.max_steps, v_max=sim.v_max,
+                               **{f"online.{key}": getattr(on, key) for key in ODT_PRETRAINING_KEYS})  # fmt: skip
+    path = None if checkpoint is None else Path(checkpoint)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(off.seed)
         model = build_odt(off, on, sim)
@@ -100,9 +131,24 @@ def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
                              eval_target=eval_target, max_steps=sim.max_steps)  # fmt: skip
         rng = np.random.default_rng(off.seed)
         history: dict[str, list] = {}
-        for _ in tqdm(range(off.updates), desc="ODT pre-training", disable=not progress, leave=False):
+        done = 0
+        if path is not None and path.exists():
+            state = read_checkpoint(path, identity, torch.device("cpu"), "ODT pre-training")
+            learner.load_training_state(state["learner"])
+            rng.bit_generator.state = state["numpy_rng"]
+            torch.set_rng_state(state["torch_rng"])
+            history, done = state["history"], state["update"]
+        end = off.updates if stop_after is None else min(off.updates, stop_after)
+        for update in tqdm(range(done + 1, end + 1), initial=done, total=end, desc="ODT pre-training",
+                           disable=not progress, leave=False):  # fmt: skip
+            start = time.perf_counter()
             for key, value in learner.update(windows.sample(off.batch_size, rng)).items():
                 history.setdefault(key, []).append(value)
+            history.setdefault("update_seconds", []).append(time.perf_counter() - start)
+            if path is not None and (update % off.checkpoint_every == 0 or update == end):
+                save_atomic(path, {"learner": learner.training_state(), "numpy_rng": rng.bit_generator.state,
+                                   "torch_rng": torch.get_rng_state(), "history": history, "update": update,
+                                   "identity": identity})  # fmt: skip
     model.eval()
     return learner, history
 

@@ -153,12 +153,12 @@ def save_atomic(path: Path, state: dict) -> None:
 
 def resume_identity(cfg, **context) -> dict:
     """What must match for a checkpoint to be resumed: the config but its length, cadence, device
-    and arithmetic (the fields ``updates``, ``eval_every``, ``eval_episodes``, ``checkpoint_every``,
-    ``device``, ``precision``), and the ``context`` it was trained in."""
-    ident = dataclasses.asdict(cfg) | context
-    for key in ("updates", "eval_every", "eval_episodes", "checkpoint_every", "device", "precision"):
+    and arithmetic (the fields ``updates``, ``transitions``, ``eval_every``, ``eval_episodes``,
+    ``checkpoint_every``, ``device``, ``precision``), and the ``context`` it was trained in."""
+    ident = dataclasses.asdict(cfg)
+    for key in ("updates", "transitions", "eval_every", "eval_episodes", "checkpoint_every", "device", "precision"):
         ident.pop(key, None)
-    return ident
+    return ident | context
 
 
 def _identity(cfg: OfflineConfig, sim: SimConfig) -> dict:

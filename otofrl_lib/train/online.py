@@ -22,6 +22,7 @@ OTOFRL's learner (``OtofrlLearner``):
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -40,7 +41,8 @@ from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
-from otofrl_lib.train.offline import apply_update, autocast, dt_loss, make_optimizer, save_atomic, to_tensors
+from otofrl_lib.train.offline import (apply_update, autocast, dt_loss, make_optimizer, read_checkpoint,
+                                     resume_identity, save_atomic, to_tensors)
 
 
 class Learner(ABC):
@@ -63,6 +65,14 @@ class Learner(ABC):
     @abstractmethod
     def state_dict(self) -> dict:
         """Everything needed to rebuild the fine-tuned policy."""
+
+    @abstractmethod
+    def training_state(self) -> dict:
+        """Everything an interrupted run needs to go on: models, optimisers, schedules, generators."""
+
+    @abstractmethod
+    def load_training_state(self, state: dict) -> None:
+        """Continue from ``training_state()`` of a learner built alike."""
 
 
 def priority_weights(cfg: OnlineConfig) -> PriorityWeights:
@@ -136,6 +146,15 @@ class OtofrlLearner(Learner):
     def state_dict(self) -> dict:
         return {"dt": self.dt.state_dict(), "rtgp": self.rtgp.state_dict(), "target_return": self.target_return}
 
+    _TRAINING_PARTS = ("dt", "rtgp", "dt_opt", "dt_sched", "rtgp_opt", "rtgp_sched")
+
+    def training_state(self) -> dict:
+        return {name: getattr(self, name).state_dict() for name in self._TRAINING_PARTS}
+
+    def load_training_state(self, state: dict) -> None:
+        for name in self._TRAINING_PARTS:
+            getattr(self, name).load_state_dict(state[name])
+
 
 @dataclass
 class OnlineRun:
@@ -143,7 +162,7 @@ class OnlineRun:
 
     learner: Learner
     online_transitions: int
-    seconds: float
+    seconds: float  # wall time of the iterations (rollouts, updates, validation), over every resumed part
     history: dict[str, list] = field(default_factory=dict)
 
 
@@ -155,6 +174,24 @@ def _curve_point(history: dict, learner: Learner, sim: SimConfig, validation: Ev
         history[f"val_{key}"].append(result.summary[key])
 
 
+def weights_fingerprint(state: dict) -> str:
+    """sha256 over a nested state dict's tensors and values: which weights a run started from."""
+    digest = hashlib.sha256()
+
+    def visit(value):
+        if isinstance(value, dict):
+            for key in sorted(value, key=str):
+                digest.update(str(key).encode())
+                visit(value[key])
+        elif isinstance(value, torch.Tensor):
+            digest.update(value.detach().cpu().contiguous().reshape(-1).view(torch.uint8).numpy().tobytes())
+        else:
+            digest.update(repr(value).encode())
+
+    visit(state)
+    return digest.hexdigest()
+
+
 def finetune(
     learner: Learner,
     replay: HybridReplay,
@@ -162,43 +199,74 @@ def finetune(
     cfg: OnlineConfig,
     *,
     validation: EvalConfig | None = None,
+    checkpoint: str | Path | None = None,
+    stop_after: int | None = None,
     progress: bool = True,
 ) -> OnlineRun:
     """Algorithm 1's online loop until ``cfg.transitions`` online transitions are consumed.
 
     ``validation``: scenarios of the learning curve, measured before the first iteration,
     every ``eval_every`` iterations and at the end; None skips it.
+    ``checkpoint``: a file that holds the loop's whole state (learner with its optimisers,
+    D_o and every priority error, counters, random states, curves), written every
+    ``checkpoint_every`` iterations and at the end; a run that finds it goes on from there,
+    and one that finds a finished run returns it without training. It is refused, naming
+    the keys, if it comes from another config or from other starting weights.
+    ``stop_after``: end after that many iterations in total, as an interruption would.
     """
+    identity = resume_identity(cfg, method=learner.name, start=weights_fingerprint(learner.state_dict()),
+                               n_offline_episodes=0 if replay.offline is None else replay.offline.n_episodes)  # fmt: skip
+    path = None if checkpoint is None else Path(checkpoint)
     history = {k: [] for k in ("iteration", "transitions", "episode_return", "val_iteration", "val_transitions",
                                "val_success_rate", "val_collision_rate", "val_reward")}  # fmt: skip
     rng = np.random.default_rng(cfg.seed)
-    start = time.perf_counter()
-    online, iteration, next_scenario = 0, 0, cfg.first_scenario
+    loop = {"online": 0, "iteration": 0, "next_scenario": cfg.first_scenario, "seconds": 0.0}
     with torch.random.fork_rng(devices=[]):  # dropout's draws, scoped as in offline pre-training
         torch.manual_seed(cfg.seed)
-        if validation is not None:
-            _curve_point(history, learner, sim, validation, iteration, online)
-        bar = tqdm(total=cfg.transitions, desc=f"online {learner.name}", disable=not progress, leave=False)
-        while online < cfg.transitions:
-            seeds = scenarios.scenario_seed("train", next_scenario + np.arange(cfg.episodes_per_iteration))
-            next_scenario += cfg.episodes_per_iteration
+        if path is not None and path.exists():
+            state = read_checkpoint(path, identity, torch.device("cpu"), "online")
+            learner.load_training_state(state["learner"])
+            replay.load_state_dict(state["replay"])
+            rng.bit_generator.state = state["numpy_rng"]
+            torch.set_rng_state(state["torch_rng"])
+            history, loop = state["history"], state["loop"]
+        elif validation is not None:
+            _curve_point(history, learner, sim, validation, 0, 0)
+
+        def save():
+            save_atomic(path, {"learner": learner.training_state(), "replay": replay.state_dict(),
+                               "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                               "history": history, "loop": loop, "identity": identity,
+                               "config": dataclasses.asdict(cfg)})  # fmt: skip
+
+        bar = tqdm(total=cfg.transitions, initial=min(loop["online"], cfg.transitions), desc=f"online {learner.name}",
+                   disable=not progress, leave=False)  # fmt: skip
+        while loop["online"] < cfg.transitions and (stop_after is None or loop["iteration"] < stop_after):
+            start = time.perf_counter()
+            seeds = scenarios.scenario_seed("train", loop["next_scenario"] + np.arange(cfg.episodes_per_iteration))
+            loop["next_scenario"] += cfg.episodes_per_iteration
             episodes = rollout(learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False)
             steps = sum(len(ep["actions"]) for ep in episodes)
             replay.online.add(episodes, np.full(len(episodes), replay.largest_error()))
             losses = learner.train_iteration(replay, rng)
-            online += steps
-            iteration += 1
+            loop["online"] += steps
+            loop["iteration"] += 1
+            iteration, online = loop["iteration"], loop["online"]
             bar.update(steps)
             history["iteration"].append(iteration)
             history["transitions"].append(online)
             history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
             for key, value in losses.items():
                 history.setdefault(key, []).append(value)
-            if validation is not None and (iteration % cfg.eval_every == 0 or online >= cfg.transitions):
+            finished = online >= cfg.transitions
+            if validation is not None and (iteration % cfg.eval_every == 0 or finished):
                 _curve_point(history, learner, sim, validation, iteration, online)
                 bar.set_postfix(val_success=history["val_success_rate"][-1])
+            loop["seconds"] += time.perf_counter() - start
+            if path is not None and (iteration % cfg.checkpoint_every == 0 or finished or iteration == stop_after):
+                save()
         bar.close()
-    return OnlineRun(learner, online, time.perf_counter() - start, history)
+    return OnlineRun(learner, loop["online"], loop["seconds"], history)
 
 
 def save_run(path: str | Path, run: OnlineRun, cfg: OnlineConfig) -> Path:
