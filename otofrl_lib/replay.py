@@ -83,6 +83,15 @@ def _windows(episodes: list[dict], context: int, gamma: float, horizon: int) -> 
     return TrajectoryWindows(minari_store.pad_episodes(episodes, max_len=horizon), context, gamma)
 
 
+_TRAINING_KEYS = ("observations", "actions", "rewards", "terminations", "truncations", "seed")
+
+
+def _training_part(episode: dict) -> dict:
+    """What the windows are built from: the episode without its world-frame ``infos`` (they would
+    more than double D_o's memory and its checkpoints' size, and no update reads them)."""
+    return {key: episode[key] for key in _TRAINING_KEYS} | {"infos": {}}
+
+
 class OnlineBuffer:
     """D_o: the newest online episodes, FIFO by whole episodes beyond ``capacity`` transitions.
 
@@ -111,7 +120,7 @@ class OnlineBuffer:
         kept_errors = self.source.errors if self.source is not None else np.zeros(0)
         all_errors = np.concatenate((kept_errors, np.asarray(errors, dtype=np.float64)))
         for ep in episodes:
-            self.episodes.append(ep)
+            self.episodes.append(_training_part(ep))
             self.n_transitions += len(ep["actions"])
         evicted = 0
         while self.n_transitions > self.capacity:
