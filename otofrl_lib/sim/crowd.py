@@ -42,9 +42,9 @@ class CrowdState:
     def batch_size(self) -> int:
         return len(self.seed)
 
-    def rows(self, rows: slice) -> "CrowdState":
-        """The environments ``rows``, as a state of their own (views)."""
-        return CrowdState(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
+    def rows(self, selection: slice) -> "CrowdState":
+        """The environments ``selection``, as a state of their own (views)."""
+        return CrowdState(**{f.name: getattr(self, f.name)[selection] for f in fields(self)})
 
     def concatenate(self, other: "CrowdState") -> "CrowdState":
         """This state's environments followed by ``other``'s."""
@@ -96,7 +96,7 @@ class ScenarioStream:
     A reset has a fixed cost of ~0.35 ms per call (its loops run over humans and rejection
     rounds), as much as ~12 environments' own cost. The ~25 of 1024 environments that finish
     in a step would pay it every step; resetting ``block`` scenarios ahead pays it once per
-    block (``python -m otofrl_lib.bench sim``: 9 % more steps per second at B = 1024). A
+    block (``python -m otofrl_lib.bench sim``: 5-9 % more steps per second at B = 1024). A
     scenario is a pure function of its seed, so what comes out is the same either way.
     """
 
