@@ -53,9 +53,12 @@ stages:
       - offline
       - evaluation
     outs:
-      # The checkpoint is the resume point too: persist keeps it when the stage reruns.
+      # The checkpoint is the resume point too: persist keeps it when the stage reruns. It is
+      # tracked by git, not DVC's cache (.gitignore), so a fresh clone has the pre-trained models
+      # and an unfinished paper-scale run resumes on any machine.
       - data/checkpoints/offline:
           persist: true
+          cache: false
       - data/executed/02_offline_pretraining.ipynb
       - figures/table2_offline.md:
           cache: false
@@ -110,8 +113,10 @@ stages:
       - evaluation
     outs:
       # The resume checkpoints let an interrupted stage go on: persist keeps them when it reruns.
+      # Those .gitignore lets through are tracked by git, not DVC's cache, so they outlive a machine.
       - data/checkpoints/online:
           persist: true
+          cache: false
       - data/executed/03_online_finetuning.ipynb
       - figures/table2_online.md:
           cache: false
