@@ -133,7 +133,7 @@ class OnlineBuffer:
         n_errors = 0 if errors is None else len(errors)
         if n_errors != len(episodes):
             raise ValueError(f"a saved online buffer of {len(episodes)} episodes came with {n_errors} errors")
-        self.episodes = deque(episodes)
+        self.episodes = deque(_training_part(ep) for ep in episodes)
         self.n_transitions = sum(len(ep["actions"]) for ep in episodes)
         if self.n_transitions > self.capacity:
             raise ValueError(f"a saved online buffer of {self.n_transitions} transitions exceeds the capacity "

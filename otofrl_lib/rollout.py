@@ -13,6 +13,7 @@ from tqdm.auto import tqdm
 
 from otofrl_lib.config import SimConfig
 from otofrl_lib.policies.base import Policy
+from otofrl_lib.policies.recorded import RecordedActions
 from otofrl_lib.sim import crowd
 
 
@@ -111,3 +112,20 @@ class _Buffers:
             "infos": {k: v[slot, : length + 1].copy() for k, v in self.info.items()},
             "seed": seed,
         }
+
+
+def replay_actions(scenario_seeds, actions: list[np.ndarray], cfg: SimConfig, chunk: int = 512) -> list[dict]:
+    """The episodes of ``scenario_seeds`` played again with their recorded ``actions`` [T_i, 2].
+
+    The simulator is deterministic, so this rebuilds recorded episodes bit for bit from the
+    little a checkpoint keeps of them (a run's D_o). ``chunk`` episodes play side by side at a time.
+    """
+    seeds = np.asarray(scenario_seeds, dtype=np.uint64)
+    if len(seeds) != len(actions):
+        raise ValueError(f"{len(seeds)} scenario seeds given with {len(actions)} action sequences")
+    episodes: list[dict] = []
+    for start in range(0, len(seeds), chunk):
+        part = slice(start, start + chunk)
+        policy = RecordedActions(actions[part])
+        episodes += rollout(policy, seeds[part], cfg, batch_size=len(seeds[part]), progress=False)
+    return episodes

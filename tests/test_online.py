@@ -212,6 +212,27 @@ def test_online_checkpoint_of_another_config_or_other_weights_is_refused(windows
         go(cfg)
 
 
+def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulator(windows, tmp_path):
+    cfg = online_config(transitions=100, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
+                        rtgp_updates_per_iteration=1)  # fmt: skip
+    path = tmp_path / "run.pt"
+
+    def go(sim):
+        dt, rtgp = fresh_models()
+        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
+                                      OFF.gamma, HORIZON)  # fmt: skip
+        learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=sim.max_steps)
+        online.finetune(learner, replay, sim, cfg, checkpoint=path, stop_after=1, progress=False)
+        return replay
+
+    replay = go(SIM)
+    saved = torch.load(path, weights_only=False)["replay"]
+    assert "online_episodes" not in saved and len(saved["online_seeds"]) == 4
+    assert saved["online_digests"] == [online.episode_digest(ep) for ep in replay.online.episodes]
+    with pytest.raises(offline.CheckpointError, match="run.pt: D_o cannot be rebuilt: 4 of 4 episodes"):
+        go(sim_config(human_v_pref=0.9))
+
+
 def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp_path):
     episodes = dataset.collect(SIM, dataset_config(n_episodes=16, batch_size=16), progress=False)
     off = offline_config(**{**OFF.__dict__, "updates": 6, "checkpoint_every": 2})

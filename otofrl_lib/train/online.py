@@ -39,10 +39,10 @@ from otofrl_lib.models.rtgp import RTGP
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.rollout import rollout
+from otofrl_lib.rollout import replay_actions, rollout
 from otofrl_lib.sim import scenarios
-from otofrl_lib.train.offline import (apply_update, autocast, dt_loss, make_optimizer, read_checkpoint,
-                                     resume_identity, save_atomic, to_tensors)
+from otofrl_lib.train.offline import (CheckpointError, apply_update, autocast, dt_loss, make_optimizer,
+                                     read_checkpoint, resume_identity, save_atomic, to_tensors)
 
 
 class Learner(ABC):
@@ -192,6 +192,37 @@ def weights_fingerprint(state: dict) -> str:
     return digest.hexdigest()
 
 
+def episode_digest(episode: dict) -> str:
+    """sha256 over what an update reads of an episode: observations, actions, rewards, end flags."""
+    digest = hashlib.sha256()
+    for key in ("observations", "actions", "rewards", "terminations", "truncations"):
+        digest.update(np.ascontiguousarray(episode[key]).tobytes())
+    return digest.hexdigest()
+
+
+def _compact_replay(state: dict) -> dict:
+    """``HybridReplay.state_dict()`` with D_o kept as what rebuilds it: each episode's scenario seed
+    and actions, and a digest that proves the rebuild. About 1 MB instead of ~30 MB for a full D_o
+    of 10^5 transitions, so a run's checkpoint is small enough to keep in git."""
+    episodes = state["online_episodes"]
+    return {**{k: v for k, v in state.items() if k != "online_episodes"},
+            "online_seeds": [int(ep["seed"]) for ep in episodes], "online_actions": [ep["actions"] for ep in episodes],
+            "online_digests": [episode_digest(ep) for ep in episodes]}  # fmt: skip
+
+
+def _expand_replay(state: dict, sim: SimConfig, path: Path) -> dict:
+    """The inverse of ``_compact_replay``: D_o's episodes replayed in the simulator, checked by digest."""
+    seeds, digests = state["online_seeds"], state["online_digests"]
+    episodes = replay_actions(seeds, state["online_actions"], sim)
+    differ = [seed for seed, ep, digest in zip(seeds, episodes, digests) if episode_digest(ep) != digest]
+    if differ:
+        raise CheckpointError(f"{path}: D_o cannot be rebuilt: {len(differ)} of {len(seeds)} episodes (scenario "
+                              f"seeds {differ[:3]}) play differently than when the checkpoint was written, so the "
+                              "simulator or the sim config changed; delete the checkpoint to start the run over")  # fmt: skip
+    rest = {k: v for k, v in state.items() if k not in ("online_seeds", "online_actions", "online_digests")}
+    return {**rest, "online_episodes": episodes}
+
+
 def finetune(
     learner: Learner,
     replay: HybridReplay,
@@ -208,7 +239,8 @@ def finetune(
     ``validation``: scenarios of the learning curve, measured before the first iteration,
     every ``eval_every`` iterations and at the end; None skips it.
     ``checkpoint``: a file that holds the loop's whole state (learner with its optimisers,
-    D_o and every priority error, counters, random states, curves), written every
+    D_o as seeds and actions, replayed on resume, every priority error, counters, random
+    states, curves), written every
     ``checkpoint_every`` iterations and at the end; a run that finds it goes on from there,
     and one that finds a finished run returns it without training. It is refused, naming
     the keys, if it comes from another config or from other starting weights.
@@ -226,7 +258,7 @@ def finetune(
         if path is not None and path.exists():
             state = read_checkpoint(path, identity, torch.device("cpu"), "online")
             learner.load_training_state(state["learner"])
-            replay.load_state_dict(state["replay"])
+            replay.load_state_dict(_expand_replay(state["replay"], sim, path))
             rng.bit_generator.state = state["numpy_rng"]
             torch.set_rng_state(state["torch_rng"])
             history, loop = state["history"], state["loop"]
@@ -234,7 +266,7 @@ def finetune(
             _curve_point(history, learner, sim, validation, 0, 0)
 
         def save():
-            save_atomic(path, {"learner": learner.training_state(), "replay": replay.state_dict(),
+            save_atomic(path, {"learner": learner.training_state(), "replay": _compact_replay(replay.state_dict()),
                                "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
                                "history": history, "loop": loop, "identity": identity,
                                "config": dataclasses.asdict(cfg)})  # fmt: skip
