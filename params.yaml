@@ -51,7 +51,8 @@ offline:
   target_return_quantile: 1.0
   eval_every: 1000
   eval_episodes: 100
-  checkpoint_every: 500
+  # ~2 min of updates: a run spans sessions, and what follows the last checkpoint is lost.
+  checkpoint_every: 100
   seed: 0
   device: auto
   # bf16 autocast: 1.6x (DT) and 2.4x (RTGP) faster updates on this CPU, same losses (README);
@@ -84,7 +85,7 @@ online:
   odt_temperature_learning_rate: 0.0001
   eval_every: 20
   eval_episodes: 100
-  checkpoint_every: 10
+  checkpoint_every: 2  # ~3 min of OTOFRL's iterations at paper scale
   seed: 0
 
 cql:
