@@ -188,6 +188,18 @@ def test_log_std_stays_within_online_dt_bounds():
     torch.testing.assert_close(model.distribution(**x).log_std, torch.full((B, K, 2), -1.5), rtol=0, atol=1e-6)
 
 
+def test_gaussian_heads_stay_fp32_under_a_bf16_autocast():
+    model, x = _model(), _inputs()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        features = model.state_features(**x)  # [B, K, H], the trunk in bf16
+        dist = model.distribution(**x)
+    with torch.no_grad():
+        mean = model.predict_action(features.float())  # fp32 head on the same features
+        log_std = -5.0 + 3.5 * (torch.tanh(model.predict_log_std(features.float())) + 1.0)
+    torch.testing.assert_close(dist.mean, mean, rtol=0, atol=0)
+    torch.testing.assert_close(dist.log_std, log_std, rtol=0, atol=0)
+
+
 @pytest.mark.parametrize("name", ["states", "returns_to_go", "actions"])
 def test_future_steps_never_change_the_earlier_distributions(name):
     model = _model()

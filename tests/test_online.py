@@ -105,8 +105,8 @@ def test_odt_replay_starts_with_the_best_offline_episodes_and_replaces_the_worst
     episodes = dataset.collect(SIM, dataset_config(n_episodes=24, batch_size=24), progress=False)
     cfg = online_config(replay_capacity=300)
     replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
-    returns = np.array([np.sum(OFF.gamma ** np.arange(len(ep["rewards"])) * ep["rewards"]) for ep in episodes])
-    kept = replay.online.source.returns
+    returns = np.array([ep["rewards"].sum() for ep in episodes])  # undiscounted, online-dt's ranking
+    kept = np.array([ep["rewards"].sum() for ep in replay.online.episodes])
     assert replay.online.n_transitions <= 300 and replay.split(8) == (0, 8)
     assert kept.min() >= np.sort(returns)[::-1][len(kept)]  # nothing left out beats anything kept
     first_out = replay.online.episodes[0]["seed"]

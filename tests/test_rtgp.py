@@ -40,6 +40,25 @@ def test_shapes():
         model(*_inputs(1, K + 1))
 
 
+def test_last_only_is_the_full_windows_last_step_with_its_gradients():
+    model = _model()
+    states, prev_actions, prev_rewards, timesteps, mask = _inputs(5)
+    mask[:2, :3] = False  # left padding in two windows
+    full = model(states, prev_actions, prev_rewards, timesteps, mask)[:, -1]  # [B]
+    last = model(states, prev_actions, prev_rewards, timesteps, mask, last_only=True)  # [B, 1]
+    assert last.shape == (5, 1)
+    torch.testing.assert_close(last[:, 0], full, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(model.predict(states, prev_actions, prev_rewards, timesteps, mask), full,
+                               rtol=1e-5, atol=1e-6)  # fmt: skip
+    grads = []
+    for use_last in (False, True):
+        model.zero_grad()
+        out = model(states, prev_actions, prev_rewards, timesteps, mask, last_only=use_last)[:, -1]
+        out.pow(2).sum().backward()
+        grads.append(torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]))
+    torch.testing.assert_close(grads[1], grads[0], rtol=1e-4, atol=1e-6)
+
+
 @pytest.mark.parametrize(
     "kwargs, field",
     [

@@ -31,6 +31,10 @@ Taken from Zheng et al.'s code (github.com/facebookresearch/online-dt):
 
 Where this differs: the entropy is averaged over the real steps only (online-dt averages over
 padding too), and the distribution is scaled by v_max (online-dt's actions are in [-1, 1]).
+The trunk is our DT's, with its timestep embedding and one context length K for training and
+acting; online-dt by default (``ordering=0``) adds no time or position embedding and acts on a
+shorter context (``--eval_context_length``). The paper runs ODT "with the same training
+parameters" as its DT, so ODT and DT here differ only in the head and the objective.
 """
 
 from __future__ import annotations
@@ -153,9 +157,13 @@ class OnlineDecisionTransformer(DecisionTransformer):
         mask: torch.Tensor,  # [B, K] bool, True = real step, padding on the left
     ) -> SquashedGaussian:  # over [B, K, 2]: pi(a_t | R̂_<=t, s_<=t, a_<t)
         features = self.state_features(states, actions, returns_to_go, timesteps, mask)  # [B, K, H]
-        mean = self.predict_action(features)  # [B, K, 2]
-        # tanh, not a hard clamp, keeps a gradient at the bounds (online-dt, pytorch_sac).
-        squashed = torch.tanh(self.predict_log_std(features))  # [B, K, 2] in [-1, 1]
+        # The two heads in fp32 even under bf16 autocast: a bf16 mean is off by up to ~0.03 at the
+        # pre-tanh values of near-boundary actions, as much as the smallest std e^-5 ≈ 0.007.
+        with torch.autocast(features.device.type, enabled=False):
+            features = features.float()
+            mean = self.predict_action(features)  # [B, K, 2]
+            # tanh, not a hard clamp, keeps a gradient at the bounds (online-dt, pytorch_sac).
+            squashed = torch.tanh(self.predict_log_std(features))  # [B, K, 2] in [-1, 1]
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (squashed + 1.0)  # [B, K, 2]
         return SquashedGaussian(mean, log_std, self.cfg.v_max)
 

@@ -124,18 +124,24 @@ class EncoderBlock(nn.Module):
         t, l, _ = x.shape
         return x.view(t, l, self.n_heads, self.d_k).transpose(1, 2)
 
-    def forward(self, f: Tensor, allowed: Tensor | None = None) -> Tensor:
-        """Block output [T, L, H] for input f [T, L, H]; ``allowed`` [T, L, L] True = query may see key."""
-        q = self._heads(self.f_q(f))  # [T, h, L, d_k]
+    def forward(self, f: Tensor, allowed: Tensor | None = None, last_only: bool = False) -> Tensor:
+        """Block output [T, L, H] for input f [T, L, H]; ``allowed`` [T, L, L] True = query may see key.
+
+        ``last_only``: the output at the last token only, [T, 1, H]: keys and values still come
+        from every token, but the query, the merge and the FFN run for that one token.
+        """
+        f_q = f[:, -1:] if last_only else f  # [T, L_q, H], the tokens whose output is wanted
+        q = self._heads(self.f_q(f_q))  # [T, h, L_q, d_k]
         k = self._heads(self.f_k(f))  # [T, h, L, d_k]
         v = self._heads(self.f_v(f))  # [T, h, L, d_k]
-        scores = q @ k.transpose(-1, -2) / math.sqrt(self.d_k)  # [T, h, L, L], eq. (10)
+        scores = q @ k.transpose(-1, -2) / math.sqrt(self.d_k)  # [T, h, L_q, L], eq. (10)
         if allowed is not None:
-            scores = scores.masked_fill(~allowed[:, None], float("-inf"))  # [T, h, L, L]
-        weights = self.dropout(torch.softmax(scores, dim=-1))  # [T, h, L, L]
-        heads = (weights @ v).transpose(1, 2).reshape(f.shape)  # [T, L, H], eq. (11)'s [head_i]
-        f_prime = self.dropout(self.f_o(heads)) + f  # [T, L, H], eqs. (11)-(12)
-        return self.dropout(self.ffn(self.norm(f_prime))) + f_prime  # [T, L, H], eq. (13)
+            allowed = allowed[:, -1:] if last_only else allowed  # [T, L_q, L]
+            scores = scores.masked_fill(~allowed[:, None], float("-inf"))  # [T, h, L_q, L]
+        weights = self.dropout(torch.softmax(scores, dim=-1))  # [T, h, L_q, L]
+        heads = (weights @ v).transpose(1, 2).reshape(f_q.shape)  # [T, L_q, H], eq. (11)'s [head_i]
+        f_prime = self.dropout(self.f_o(heads)) + f_q  # [T, L_q, H], eqs. (11)-(12)
+        return self.dropout(self.ffn(self.norm(f_prime))) + f_prime  # [T, L_q, H], eq. (13)
 
 
 class RTGP(nn.Module):
@@ -160,12 +166,14 @@ class RTGP(nn.Module):
         b, k, n, h = x.shape
         return block(x.reshape(b * k, n, h)).view(b, k, n, h)
 
-    def _temporal(self, block: EncoderBlock, x: Tensor, allowed: Tensor) -> Tensor:
-        """Attention along time for each human: [B, K, N, H] -> [B, K, N, H]; allowed [B, K, K]."""
+    def _temporal(self, block: EncoderBlock, x: Tensor, allowed: Tensor, last_only: bool = False) -> Tensor:
+        """Attention along time for each human: [B, K, N, H] -> [B, K_out, N, H]; allowed [B, K, K].
+
+        K_out = K, or 1 (the last step) with ``last_only``."""
         b, k, n, h = x.shape
         per_human = x.transpose(1, 2).reshape(b * n, k, h)  # [B*N, K, H]
-        out = block(per_human, allowed.repeat_interleave(n, dim=0))  # [B*N, K, H]
-        return out.view(b, n, k, h).transpose(1, 2)  # [B, K, N, H]
+        out = block(per_human, allowed.repeat_interleave(n, dim=0), last_only)  # [B*N, K_out, H]
+        return out.view(b, n, out.shape[1], h).transpose(1, 2)  # [B, K_out, N, H]
 
     def _check(self, states: Tensor, prev_actions: Tensor, prev_rewards: Tensor, timesteps: Tensor, mask: Tensor):
         cfg = self.cfg
@@ -189,8 +197,11 @@ class RTGP(nn.Module):
         prev_rewards: Tensor,  # [B, K]
         timesteps: Tensor,  # [B, K] long
         mask: Tensor,  # [B, K] bool
+        last_only: bool = False,
     ) -> Tensor:
-        """Predicted return-to-go R̂_t [B, K] at every step of the window (eq. (14)).
+        """Predicted return-to-go R̂_t [B, K] at every step of the window (eq. (14)); with
+        ``last_only``, R̂ [B, 1] at the last step alone, about a fifth cheaper (the last temporal
+        block and the head run for that step only).
 
         ``states[:, t]`` is s_t; ``prev_actions[:, t]`` and ``prev_rewards[:, t]`` are a_{t-1}
         and r_{t-1}, already shifted by the caller (zeros at an episode's first step), so
@@ -220,14 +231,15 @@ class RTGP(nn.Module):
         temporal_in = f + self.timestep_embedding(timesteps)[:, :, None]  # [B, K, N, H]
         temporal = self._temporal(self.temporal_1, temporal_in, allowed)  # [B, K, N, H]
         fused = self.fuse(torch.cat([spatial, temporal], dim=-1))  # [B, K, N, H]
-        f_st = self._temporal(self.temporal_2, self._spatial(self.spatial_2, fused), allowed)  # [B, K, N, H]
+        f_st = self._temporal(self.temporal_2, self._spatial(self.spatial_2, fused), allowed, last_only)  # [B, K', N, H]
 
         # Eq. (14): the flattened s_t, its human rows ordered by distance to the robot.
-        order = states[..., self.cfg.sort_feature].argsort(dim=-1, stable=True)  # [B, K, N]
-        sorted_states = states.gather(2, order[..., None].expand_as(states))  # [B, K, N, F]
-        state_emb = self.state_embedding(sorted_states.reshape(b, k, -1))  # [B, K, H]
-        head_in = torch.cat([f_st.mean(dim=2), state_emb], dim=-1)  # [B, K, 2H]
-        return self.f_r(head_in).squeeze(-1)  # [B, K]
+        states = states[:, -1:] if last_only else states  # [B, K', N, F], K' = 1 or K
+        order = states[..., self.cfg.sort_feature].argsort(dim=-1, stable=True)  # [B, K', N]
+        sorted_states = states.gather(2, order[..., None].expand_as(states))  # [B, K', N, F]
+        state_emb = self.state_embedding(sorted_states.reshape(b, states.shape[1], -1))  # [B, K', H]
+        head_in = torch.cat([f_st.mean(dim=2), state_emb], dim=-1)  # [B, K', 2H]
+        return self.f_r(head_in).squeeze(-1)  # [B, K']
 
     @torch.no_grad()
     def predict(
@@ -239,7 +251,7 @@ class RTGP(nn.Module):
         mask: Tensor,  # [B, K] bool
     ) -> Tensor:
         """R̂ [B] at the window's last step, without gradients (for rollouts; set eval() first)."""
-        return self.forward(states, prev_actions, prev_rewards, timesteps, mask)[:, -1]  # [B]
+        return self.forward(states, prev_actions, prev_rewards, timesteps, mask, last_only=True)[:, 0]  # [B]
 
 
 def masked_mse(pred: Tensor, target: Tensor, mask: Tensor) -> Tensor:

@@ -154,8 +154,10 @@ def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
 
 
 def odt_replay(episodes: list[dict], on: OnlineConfig, context: int, gamma: float, horizon: int) -> HybridReplay:
-    """ODT's trajectory replay, filled with the highest-return offline episodes that fit."""
-    returns = np.array([np.sum(gamma ** np.arange(len(ep["rewards"])) * ep["rewards"]) for ep in episodes])
+    """ODT's trajectory replay, filled with the highest-return offline episodes that fit.
+
+    Ranked by the undiscounted return, as online-dt ranks its trajectories (``rewards.sum()``)."""
+    returns = np.array([ep["rewards"].sum() for ep in episodes])
     buffer = OnlineBuffer(on.replay_capacity, context, gamma, horizon)
     best_first = np.argsort(-returns, kind="stable")
     lengths = np.array([len(episodes[i]["actions"]) for i in best_first])

@@ -118,7 +118,8 @@ class OtofrlLearner(Learner):
         b = to_tensors(windows, device)
         self.rtgp.train()
         with autocast(device, self.precision):
-            pred = self.rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"])[:, -1]  # [B]
+            pred = self.rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"],
+                             last_only=True)[:, 0]  # [B]
         error = pred - b["returns_to_go"][:, -1]  # [B] against G_t of the transition the window ends at; fp32
         loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip)
         replay.update_errors(picks, error.abs().detach().cpu().numpy())
