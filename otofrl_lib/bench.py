@@ -207,13 +207,14 @@ def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_step
 
 def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     """DT and RTGP training updates per second at the paper's batch 256, in fp32 and under
-    ``offline.precision`` 'bf16' (the ratio of the two measured back to back), and evaluation
-    throughput of the DT policy on the test scenarios (one batched rollout)."""
+    ``offline.precision`` 'bf16' (the ratio of the two measured back to back), the online RTGP
+    update on the last step of each window alike, and evaluation throughput of the DT policy on
+    the test scenarios (one batched rollout)."""
     import torch
 
     from otofrl_lib.evaluate import evaluate
     from otofrl_lib.policies.sequence import DecisionTransformerPolicy
-    from otofrl_lib.train import offline
+    from otofrl_lib.train import offline, online
 
     sim_cfg, off_cfg = config.sim_config(), config.offline_config()
     device = offline.resolve_device(off_cfg.device)
@@ -229,8 +230,13 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
         "mask": torch.ones(batch_size, k, dtype=torch.bool),
     }  # fmt: skip
     batch = {key: v.to(device) for key, v in batch.items()}
+
+    def rtgp_last_step_loss(model, b):  # the online RTGP update (fast timescale)
+        return online.last_step_error(model, b).pow(2).mean()
+
     rates = {}
-    for name, model, loss_fn in (("dt", dt, offline.dt_loss), ("rtgp", rtgp, offline.rtgp_loss)):
+    for name, model, loss_fn in (("dt", dt, offline.dt_loss), ("rtgp", rtgp, offline.rtgp_loss),
+                                 ("rtgp_last_step", rtgp, rtgp_last_step_loss)):
         opt, sched = offline.make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
                                             off_cfg.warmup_updates)
         model.train()
@@ -256,13 +262,15 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
         "benchmark": "train", "device": str(device), "batch_size": batch_size, "torch_threads": torch.get_num_threads(),
         "dt_updates_per_s": rates["dt_fp32"]["updates_per_s"], "rtgp_updates_per_s": rates["rtgp_fp32"]["updates_per_s"],
         "dt_bf16_speedup": rates["dt_bf16_speedup"], "rtgp_bf16_speedup": rates["rtgp_bf16_speedup"],
+        "rtgp_last_step_bf16_updates_per_s": rates["rtgp_last_step_bf16"]["updates_per_s"],
         "cql_updates_per_s": rates["cql"]["updates_per_s"],
         "updates": rates, "eval_episodes": eval_episodes, "eval_seconds": seconds,
         "eval_episodes_per_s": eval_episodes / seconds, "eval_env_steps_per_s": result.summary["transitions"] / seconds,
     }  # fmt: skip
     print(f"DT   {out['dt_updates_per_s']:.2f} updates/s, RTGP {out['rtgp_updates_per_s']:.2f} updates/s "
           f"(batch {batch_size}, {device}, fp32; bf16 {out['dt_bf16_speedup']:.2f}x and "
-          f"{out['rtgp_bf16_speedup']:.2f}x faster), CQL {out['cql_updates_per_s']:.2f} updates/s; "
+          f"{out['rtgp_bf16_speedup']:.2f}x faster; online last-step RTGP in bf16 "
+          f"{out['rtgp_last_step_bf16_updates_per_s']:.2f}), CQL {out['cql_updates_per_s']:.2f} updates/s; "
           f"evaluation {out['eval_episodes_per_s']:.1f} episodes/s")  # fmt: skip
     return out
 

@@ -62,6 +62,7 @@ def test_train_benchmark_reports_rates(capsys):
     result = bench.main(["train", "--batch-sizes", "4", "--steps", "1", "--warmup", "0", "--eval-episodes", "6"])
     assert result["dt_updates_per_s"] > 0 and result["rtgp_updates_per_s"] > 0 and result["cql_updates_per_s"] > 0
     assert result["dt_bf16_speedup"] > 0 and result["updates"]["rtgp_bf16"]["steps"] == 1
+    assert result["rtgp_last_step_bf16_updates_per_s"] > 0
     assert result["eval_episodes"] == 6 and result["eval_episodes_per_s"] > 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "train"
 

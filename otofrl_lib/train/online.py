@@ -85,6 +85,13 @@ def hybrid_replay(offline: EpisodeSource, cfg: OnlineConfig, context: int, gamma
     return HybridReplay(offline, online, cfg.online_fraction, priority_weights(cfg))
 
 
+def last_step_error(rtgp: RTGP, b: dict[str, torch.Tensor]) -> torch.Tensor:
+    """R̂ - G [B] at the transition each window ends at: eq. (15) on individual transitions, the
+    window being the RTGP's input. fp32 even under bf16 autocast (an fp32 target promotes it)."""
+    pred = rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"], last_only=True)
+    return pred[:, 0] - b["returns_to_go"][:, -1]  # [B]
+
+
 class OtofrlLearner(Learner):
     """The pre-trained DT and RTGP, fine-tuned on two timescales (module docstring)."""
 
@@ -118,9 +125,7 @@ class OtofrlLearner(Learner):
         b = to_tensors(windows, device)
         self.rtgp.train()
         with autocast(device, self.precision):
-            pred = self.rtgp(b["states"], b["prev_actions"], b["prev_rewards"], b["timesteps"], b["mask"],
-                             last_only=True)[:, 0]  # [B]
-        error = pred - b["returns_to_go"][:, -1]  # [B] against G_t of the transition the window ends at; fp32
+            error = last_step_error(self.rtgp, b)  # [B]
         loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip)
         replay.update_errors(picks, error.abs().detach().cpu().numpy())
         return loss
