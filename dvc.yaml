@@ -59,7 +59,8 @@ stages:
       - data/checkpoints/offline:
           persist: true
           cache: false
-      - data/executed/02_offline_pretraining.ipynb
+      - data/executed/02_offline_pretraining.ipynb:
+          cache: false
       - figures/table2_offline.md:
           cache: false
       - figures/table2_offline.csv:
@@ -117,7 +118,8 @@ stages:
       - data/checkpoints/online:
           persist: true
           cache: false
-      - data/executed/03_online_finetuning.ipynb
+      - data/executed/03_online_finetuning.ipynb:
+          cache: false
       - figures/table2_online.md:
           cache: false
       - figures/table2_online.csv:
