@@ -106,7 +106,7 @@ cql:
   standardize_states: true
   eval_every: 1000
   eval_episodes: 100
-  checkpoint_every: 5000
+  checkpoint_every: 1000  # ~4 min of updates: the resume point tracked by git
   seed: 0
   device: auto
 
@@ -130,6 +130,7 @@ value_rl:
   first_scenario: 200000
   eval_every: 1000
   eval_episodes: 100
+  checkpoint_every: 1000  # RL episodes, ~8 min of LSTM-RL or SARL
   seed: 0
   device: auto
 
@@ -152,6 +153,7 @@ ppo:
   eval_every: 200
   eval_episodes: 100
   checkpoint: best_validation
+  checkpoint_every: 100  # updates, ~2 min
   seed: 0
   device: auto
 

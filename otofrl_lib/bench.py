@@ -55,7 +55,7 @@ def _timed(run, steps: int | None, warmup: int, min_seconds: float) -> dict:
 
 
 def _time_batched(batch_size: int, steps, warmup: int, min_seconds: float, cfg) -> dict:
-    policy = OrcaPolicy()
+    policy = OrcaPolicy.from_sim(cfg, safety_space=config.dataset_config().safety_space)
     state = crowd.reset(scenarios.scenario_seed("train", np.arange(batch_size)), cfg)
     stream = crowd.ScenarioStream(cfg, first=batch_size)
 
@@ -215,9 +215,10 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     from otofrl_lib.evaluate import evaluate
     from otofrl_lib.policies.sequence import DecisionTransformerPolicy
     from otofrl_lib.train import offline, online
+    from otofrl_lib.train.common import autocast, make_optimizer, resolve_device
 
     sim_cfg, off_cfg = config.sim_config(), config.offline_config()
-    device = offline.resolve_device(off_cfg.device)
+    device = resolve_device(off_cfg.device, "offline")
     dt, rtgp = offline.build_models(off_cfg, sim_cfg)
     dt.to(device), rtgp.to(device)
     batch_size = batch_sizes[0]
@@ -237,14 +238,14 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     rates = {}
     for name, model, loss_fn in (("dt", dt, offline.dt_loss), ("rtgp", rtgp, offline.rtgp_loss),
                                  ("rtgp_last_step", rtgp, rtgp_last_step_loss)):
-        opt, sched = offline.make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
+        opt, sched = make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
                                             off_cfg.warmup_updates)
         model.train()
         for precision in ("fp32", "bf16"):  # offline.precision, back to back on the same model
 
             def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched, precision=precision):
                 for _ in range(count):
-                    with offline.autocast(device, precision):
+                    with autocast(device, precision):
                         loss = loss_fn(model, batch)
                     offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip)
                 if device.type == "cuda":
@@ -280,9 +281,10 @@ def _cql_updates_per_s(steps: int, warmup: int) -> dict:
     import torch
 
     from otofrl_lib.train import cql
+    from otofrl_lib.train.common import resolve_device
 
     cql_cfg = config.cql_config()
-    device = cql.resolve_device(cql_cfg.device)
+    device = resolve_device(cql_cfg.device, "cql")
     learner = cql.CQL(cql_cfg, 65, 2, 1.0, device)
     rng = torch.Generator().manual_seed(0)
     b = cql_cfg.batch_size
@@ -352,10 +354,11 @@ def _ppo_steps_per_s(rollouts, warmup: int, min_seconds: float) -> dict:
 
     from otofrl_lib.models.dsrnn import DSRNN
     from otofrl_lib.train import ppo
+    from otofrl_lib.train.common import resolve_device
 
     sim_cfg, cfg = config.sim_config(), config.ppo_config()
     torch.manual_seed(0)
-    model = DSRNN().to(ppo.resolve_device(cfg.device))
+    model = DSRNN().to(resolve_device(cfg.device, "ppo"))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate, eps=1e-5)
     collector, rng = ppo.Collector(model, sim_cfg, cfg), np.random.default_rng(0)
     collect = _timed(lambda n: [collector.collect() for _ in range(n)], rollouts, warmup, min_seconds)

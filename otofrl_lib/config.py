@@ -339,6 +339,7 @@ class ValueRLConfig:
     first_scenario: int = non_negative("first training-split scenario index of demonstrations and RL episodes", 200_000)
     eval_every: int = positive("RL episodes between validation rollouts (learning curve)", 1000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    checkpoint_every: int = positive("RL episodes between checkpoints of a run that can be resumed", 1000)
     seed: int = non_negative("seed of initialisation, sampling and exploration", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
@@ -371,6 +372,7 @@ class PPOConfig:
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint: str = one_of("the model evaluated: the one with the best validation success, or the last",
                              "best_validation", ("best_validation", "last"))
+    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 100)
     seed: int = non_negative("seed of initialisation, sampling and mini-batches", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 

@@ -17,20 +17,21 @@ from otofrl_lib.policies.orca import OrcaPolicy
 from otofrl_lib.sim.crowd import preferred_velocity
 
 
-def deviations(episodes: list[dict]) -> tuple[np.ndarray, np.ndarray]:
-    """Per step of ``episodes`` (rollout format): (policy's, the dataset ORCA's) action minus the preferred
-    velocity, [T, 2] each."""
+def deviations(episodes: list[dict], reference: OrcaPolicy) -> tuple[np.ndarray, np.ndarray]:
+    """Per step of ``episodes`` (rollout format): (policy's, the ``reference`` ORCA's) action minus the
+    preferred velocity, [T, 2] each."""
     obs = np.concatenate([e["observations"][: len(e["actions"])] for e in episodes])  # [T, N, 13]
     actions = np.concatenate([e["actions"] for e in episodes]).astype(np.float64)
     d_goal = obs[:, 0, 0].astype(np.float64)
     # In the robot frame the goal lies on +x: the preferred velocity is (min(d_g, 1), 0).
     preferred = np.stack(preferred_velocity(d_goal, np.zeros_like(d_goal)), axis=-1)
-    return actions - preferred, OrcaPolicy().act(obs).astype(np.float64) - preferred
+    return actions - preferred, reference.act(obs).astype(np.float64) - preferred
 
 
-def avoidance_gain(episodes: list[dict], threshold: float = 0.2) -> dict[str, float]:
-    """g = <policy deviation, ORCA deviation> / |ORCA deviation|^2 over the steps where |ORCA deviation| > threshold."""
-    policy_dev, orca_dev = deviations(episodes)
+def avoidance_gain(episodes: list[dict], reference: OrcaPolicy, threshold: float = 0.2) -> dict[str, float]:
+    """g = <policy deviation, ORCA deviation> / |ORCA deviation|^2 over the steps where |ORCA deviation| > threshold,
+    ORCA being ``reference`` (the dataset's: ``OrcaPolicy.from_sim(sim, dataset.safety_space)``)."""
+    policy_dev, orca_dev = deviations(episodes, reference)
     steps = np.linalg.norm(orca_dev, axis=1) > threshold
     if not steps.any():
         raise ValueError(f"no step where ORCA deviates by more than {threshold} m/s: the gain is undefined")

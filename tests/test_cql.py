@@ -11,7 +11,7 @@ from otofrl_lib.data import dataset
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
 from otofrl_lib.train import cql
-from otofrl_lib.train.offline import CheckpointError
+from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
 TINY = cql_config(updates=4, batch_size=16, hidden=32, layers=2, cql_samples=4, bc_updates=2, device="cpu")
@@ -66,8 +66,8 @@ def q_gap(learner, data):
 def test_the_penalty_lowers_q_on_out_of_distribution_actions():
     data = synthetic()
     base = dict(updates=300, batch_size=64, hidden=32, layers=2, cql_samples=4, bc_updates=300, device="cpu")
-    conservative, _ = cql.train_cql(data, SIM, cql_config(cql_alpha=5.0, **base), progress=False)
-    plain, _ = cql.train_cql(data, SIM, cql_config(cql_alpha=0.0, **base), progress=False)
+    conservative = cql.train_cql(data, SIM, cql_config(cql_alpha=5.0, **base), progress=False).model
+    plain = cql.train_cql(data, SIM, cql_config(cql_alpha=0.0, **base), progress=False).model
     # With zero rewards and terminal transitions, plain SAC's Q fits 0 everywhere; CQL's
     # penalty must open a gap in favour of the dataset actions.
     assert q_gap(conservative, data) > 0.5
@@ -98,9 +98,10 @@ def test_targets_move_by_polyak_averaging():
 def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
     data = cql.transitions(episodes)
     val = eval_config(split="val", n_episodes=3, batch_size=3)
-    first, history = cql.train_cql(data, SIM, TINY, validation=val, progress=False)
-    second, _ = cql.train_cql(data, SIM, TINY, progress=False)
-    assert history["val_update"] == [TINY.updates] and len(history["critic_loss"]) == TINY.updates
+    run = cql.train_cql(data, SIM, TINY, validation=val, progress=False)
+    first, history, second = run.model, run.history, cql.train_cql(data, SIM, TINY, progress=False).model
+    assert history["validation"]["step"] == [TINY.updates] and len(history["critic_loss"]) == TINY.updates
+    assert run.transitions == len(data["states"]) and run.seconds > 0
     for a, b in zip(first.actor.parameters(), second.actor.parameters()):
         assert torch.equal(a, b)
     result = evaluate(first.policy(), SIM, eval_config(n_episodes=2, batch_size=2), progress=False)
@@ -114,11 +115,14 @@ def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, ep
     cfg = cql_config(updates=6, batch_size=16, hidden=16, layers=1, cql_samples=2, bc_updates=2, checkpoint_every=2,
                      eval_every=3, eval_episodes=2, device="cpu")  # fmt: skip
     val = eval_config(split="val", n_episodes=2, batch_size=2)
-    straight, straight_history = cql.train_cql(data, SIM, cfg, validation=val, progress=False)
-    cql.train_cql(data, SIM, cfg, run_dir=tmp_path, validation=val, stop_after=3, progress=False)
-    assert torch.load(tmp_path / cql.CHECKPOINT, weights_only=False)["learner"]["updates"] == 3
-    resumed, resumed_history = cql.train_cql(data, SIM, cfg, run_dir=tmp_path, validation=val, progress=False)
-    assert resumed.updates == 6 and resumed_history == straight_history
+    straight = cql.train_cql(data, SIM, cfg, validation=val, progress=False)
+    path = tmp_path / "cql.pt"
+    interrupted = cql.train_cql(data, SIM, cfg, checkpoint=path, validation=val, stop_after=3, progress=False)
+    assert torch.load(path, weights_only=False)["learner"]["updates"] == 3
+    resumed = cql.train_cql(data, SIM, cfg, checkpoint=path, validation=val, progress=False)
+    assert resumed.model.updates == 6 and resumed.history == straight.history
+    assert resumed.seconds > interrupted.seconds  # the clock sums the parts
+    straight, resumed = straight.model, resumed.model
     for name in ("actor", "critic", "target"):
         for a, b in zip(getattr(straight, name).parameters(), getattr(resumed, name).parameters()):
             assert torch.equal(a, b), name
@@ -128,18 +132,19 @@ def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, ep
 def test_a_foreign_or_corrupt_checkpoint_is_refused(tmp_path, episodes):
     data = cql.transitions(episodes)
     cfg = cql_config(updates=2, batch_size=16, hidden=16, layers=1, cql_samples=2, bc_updates=1, device="cpu")
-    cql.train_cql(data, SIM, cfg, run_dir=tmp_path, progress=False)
+    path = tmp_path / "cql.pt"
+    cql.train_cql(data, SIM, cfg, checkpoint=path, progress=False)
     with pytest.raises(CheckpointError, match="cql_alpha: checkpoint 5.0 vs config 1.0"):
-        cql.train_cql(data, SIM, cql_config(dataclasses.asdict(cfg), cql_alpha=1.0), run_dir=tmp_path,
+        cql.train_cql(data, SIM, cql_config(dataclasses.asdict(cfg), cql_alpha=1.0), checkpoint=path,
                       progress=False)  # fmt: skip
-    (tmp_path / cql.CHECKPOINT).write_bytes(b"not a checkpoint")
+    path.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="not a readable CQL checkpoint"):
-        cql.train_cql(data, SIM, cfg, run_dir=tmp_path, progress=False)
+        cql.train_cql(data, SIM, cfg, checkpoint=path, progress=False)
 
 
 def test_every_network_reads_states_standardised_by_the_data(episodes):
     data = cql.transitions(episodes)
-    learner, _ = cql.train_cql(data, SIM, TINY, progress=False)
+    learner = cql.train_cql(data, SIM, TINY, progress=False).model
     mean, std = data["states"].mean(0, dtype=np.float64), data["states"].std(0, dtype=np.float64)
     constant = std < 1e-6  # radii and v_pref: centred only
     for network in (learner.actor, learner.critic, learner.target):
@@ -152,7 +157,7 @@ def test_every_network_reads_states_standardised_by_the_data(episodes):
     plain.critics.load_state_dict(learner.critic.critics.state_dict())
     torch.testing.assert_close(plain((s - learner.critic.standardize.mean) / learner.critic.standardize.std, a),
                                learner.critic(s, a))  # fmt: skip
-    raw, _ = cql.train_cql(data, SIM, cql_config(dataclasses.asdict(TINY), standardize_states=False), progress=False)
+    raw = cql.train_cql(data, SIM, cql_config(dataclasses.asdict(TINY), standardize_states=False), progress=False).model
     assert bool((raw.actor.standardize.std == 1).all()) and bool((raw.critic.standardize.mean == 0).all())
 
 
@@ -167,6 +172,6 @@ def test_a_short_run_improves_the_validation_return():
         torch.manual_seed(cfg.seed)  # train_cql initialises from the same seed
         untrained = cql.CQL(cfg, data["states"].shape[1], 2, sim.v_max, torch.device("cpu"))
     before = evaluate(untrained.policy(), sim, val, progress=False).summary
-    _, history = cql.train_cql(data, sim, cfg, validation=val, progress=False)
-    assert history["val_update"] == [cfg.updates]
-    assert history["val_reward"][-1] > before["reward"] + 0.3, (before, history["val_reward"])
+    curve = cql.train_cql(data, sim, cfg, validation=val, progress=False).history["validation"]
+    assert curve["step"] == [cfg.updates]
+    assert curve["reward"][-1] > before["reward"] + 0.3, (before, curve["reward"])

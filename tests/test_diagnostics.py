@@ -34,7 +34,7 @@ def test_the_gain_scales_the_deviation_from_the_preferred_velocity():
 def test_the_measured_gain_of_a_scaled_orca_is_its_gain(gain):
     episodes = rollout(OrcaPolicy(avoidance_gain=gain), scenarios.scenario_seed("val", np.arange(12)), SIM,
                        progress=False)  # fmt: skip
-    measured = diagnostics.avoidance_gain(episodes)
+    measured = diagnostics.avoidance_gain(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02))
     assert measured["steps"] > 10
     assert measured["gain"] == pytest.approx(gain, abs=1e-4)
 
@@ -42,4 +42,4 @@ def test_the_measured_gain_of_a_scaled_orca_is_its_gain(gain):
 def test_no_avoiding_step_means_no_gain():
     episodes = rollout(OrcaPolicy(), scenarios.scenario_seed("val", np.arange(2)), SIM, progress=False)
     with pytest.raises(ValueError, match="no step where ORCA deviates by more than 3"):
-        diagnostics.avoidance_gain(episodes, threshold=3.0)  # deviations are at most 2 v_max
+        diagnostics.avoidance_gain(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02), threshold=3.0)  # deviations are at most 2 v_max

@@ -11,6 +11,7 @@ from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.dsrnn import DSRNN
 from otofrl_lib.sim import crowd, scenarios
 from otofrl_lib.train import ppo
+from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
 TINY = ppo_config(total_steps=48, n_envs=4, n_steps=6, epochs=2, minibatches=2, eval_every=1, eval_episodes=2,
@@ -159,10 +160,10 @@ def test_a_short_run_improves_the_validation_return():
     val = eval_config(split="val", n_episodes=16, batch_size=16)
     torch.manual_seed(cfg.seed)  # train_ppo initialises its model from the same seed
     before = evaluate(ppo.RecurrentPolicy(DSRNN(), sim.n_humans), sim, val, progress=False).summary
-    _, history = ppo.train_ppo(sim, cfg, validation=val, progress=False)
-    assert history["val_update"] == [10]
-    assert before["success_rate"] == 0.0 and history["val_success_rate"][-1] >= 0.5
-    assert history["val_reward"][-1] > before["reward"] + 0.3
+    curve = ppo.train_ppo(sim, cfg, validation=val, progress=False).history["validation"]
+    assert curve["step"] == [10]
+    assert before["success_rate"] == 0.0 and curve["success_rate"][-1] >= 0.5
+    assert curve["reward"][-1] > before["reward"] + 0.3
 
 
 def test_the_returned_model_is_the_best_validated_one_or_the_last():
@@ -170,22 +171,24 @@ def test_the_returned_model_is_the_best_validated_one_or_the_last():
     cfg = ppo_config(total_steps=2880, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=4,
                      device="cpu")  # fmt: skip
     val = eval_config(split="val", n_episodes=16, batch_size=16)
-    model, history = ppo.train_ppo(sim, cfg, validation=val, progress=False)
-    assert history["val_update"] == [4, 8, 12]
-    scores = list(zip(history["val_success_rate"], history["val_reward"]))
-    chosen = history["val_update"][scores.index(max(scores))]
+    run = ppo.train_ppo(sim, cfg, validation=val, progress=False)
+    model, history, curve = run.model, run.history, run.history["validation"]
+    assert curve["step"] == [4, 8, 12]
+    scores = list(zip(curve["success_rate"], curve["reward"]))
+    chosen = curve["step"][scores.index(max(scores))]
     assert history["selected_update"] == [chosen]
     again = evaluate(ppo.RecurrentPolicy(model, sim.n_humans), sim, val, progress=False).summary
     assert (again["success_rate"], again["reward"]) == max(scores)
-    _, last = ppo.train_ppo(sim, dataclasses.replace(cfg, checkpoint="last"), validation=val, progress=False)
-    assert last["selected_update"] == [12] and last["val_reward"] == history["val_reward"]
+    last = ppo.train_ppo(sim, dataclasses.replace(cfg, checkpoint="last"), validation=val, progress=False).history
+    assert last["selected_update"] == [12] and last["validation"]["reward"] == curve["reward"]
 
 
 def test_a_short_run_is_deterministic_and_yields_a_policy():
     val = eval_config(split="val", n_episodes=2, batch_size=2)
-    model, history = ppo.train_ppo(SIM, TINY, validation=val, progress=False)
-    again, _ = ppo.train_ppo(SIM, TINY, progress=False)
-    assert history["update"] == [1, 2] and history["steps"] == [24, 48] and history["val_update"] == [1, 2]
+    run = ppo.train_ppo(SIM, TINY, validation=val, progress=False)
+    model, history, again = run.model, run.history, ppo.train_ppo(SIM, TINY, progress=False).model
+    assert history["update"] == [1, 2] and history["steps"] == [24, 48] and history["validation"]["step"] == [1, 2]
+    assert run.transitions == 48
     for a, b in zip(model.parameters(), again.parameters()):
         assert torch.equal(a, b)
     result = evaluate(ppo.RecurrentPolicy(model, SIM.n_humans), SIM, eval_config(n_episodes=3, batch_size=2),
@@ -193,3 +196,19 @@ def test_a_short_run_is_deterministic_and_yields_a_policy():
     assert result.method == "DS-RNN" and result.summary["episodes"] == 3
     with pytest.raises(ConfigError, match="not divisible"):
         ppo_config(n_envs=5, minibatches=2)
+
+
+def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path):
+    cfg = ppo_config(total_steps=96, n_envs=4, n_steps=6, epochs=2, minibatches=2, eval_every=2, eval_episodes=2,
+                     checkpoint_every=2, device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=2, batch_size=2)
+    whole = ppo.train_ppo(SIM, cfg, validation=val, progress=False)
+    path = tmp_path / "ds_rnn.pt"
+    part = ppo.train_ppo(SIM, cfg, validation=val, checkpoint=path, stop_after=3, progress=False)  # off the cadence
+    assert part.history["update"] == [1, 2, 3]
+    resumed = ppo.train_ppo(SIM, cfg, validation=val, checkpoint=path, progress=False)
+    assert resumed.history == whole.history and resumed.transitions == whole.transitions == 96
+    for a, b in zip(resumed.model.parameters(), whole.model.parameters()):
+        assert torch.equal(a, b)
+    with pytest.raises(CheckpointError, match="sim.n_humans: checkpoint 5 vs config 4"):
+        ppo.train_ppo(sim_config(n_humans=4), cfg, checkpoint=path, progress=False)

@@ -10,6 +10,7 @@ from otofrl_lib.data.windows import TrajectoryWindows, returns_to_go
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.train import offline
+from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
 TINY = offline_config(updates=6, batch_size=8, context=4, hidden=16, dt_layers=1, dt_heads=1, rtgp_heads=2,
@@ -70,10 +71,10 @@ def test_checkpoint_of_another_configuration_is_refused(padded, tmp_path):
     w = TrajectoryWindows(padded, TINY.context, TINY.gamma)
     offline.pretrain(w, SIM, TINY, tmp_path, stop_after=2, progress=False)
     other = offline_config(**{**TINY.__dict__, "hidden": 32})
-    with pytest.raises(offline.CheckpointError, match="hidden: checkpoint 16 vs config 32"):
+    with pytest.raises(CheckpointError, match="hidden: checkpoint 16 vs config 32"):
         offline.pretrain(w, SIM, other, tmp_path, progress=False)
     (tmp_path / offline.CHECKPOINT).write_bytes(b"not a checkpoint")
-    with pytest.raises(offline.CheckpointError, match="offline.pt"):
+    with pytest.raises(CheckpointError, match="offline.pt"):
         offline.pretrain(w, SIM, TINY, tmp_path, progress=False)
 
 
@@ -84,7 +85,7 @@ def test_pretraining_learns_and_records_validation(padded, tmp_path):
                            progress=False)  # fmt: skip
     assert np.mean(run.history["dt_loss"][-10:]) < 0.7 * np.mean(run.history["dt_loss"][:5])
     assert np.mean(run.history["rtgp_loss"][-10:]) < 0.7 * np.mean(run.history["rtgp_loss"][:5])
-    assert run.history["val_update"] == [3 * i for i in range(1, 21)]
+    assert run.history["validation"]["step"] == [3 * i for i in range(1, 21)]
     errors = offline.holdout_errors(run.rtgp, train, held)
     assert set(errors) == {"rtgp_mse", "constant_mse"} and errors["rtgp_mse"] > 0
 

@@ -9,6 +9,7 @@ from otofrl_lib.data import dataset, minari_store
 from otofrl_lib.data.windows import TrajectoryWindows
 from otofrl_lib.replay import EpisodeSource
 from otofrl_lib.train import odt, offline, online
+from otofrl_lib.train.common import CheckpointError, episode_digest
 
 SIM = sim_config()
 HORIZON = SIM.max_steps + 1
@@ -58,7 +59,7 @@ def test_fixed_target_ablation_leaves_the_rtgp_untouched(windows):
     assert result.learner.explorer().target == 1.0 and result.learner.explorer().rtgp is None
 
 
-def test_budget_counts_every_online_transition_and_stops_once_spent(windows, tmp_path):
+def test_budget_counts_every_online_transition_and_stops_once_spent(windows):
     cfg = online_config(transitions=350, episodes_per_iteration=4, batch_size=8, replay_capacity=250)
     result, replay = run(windows, cfg)
     per_iteration = np.diff(np.r_[0, result.history["transitions"]])
@@ -66,9 +67,6 @@ def test_budget_counts_every_online_transition_and_stops_once_spent(windows, tmp
     assert result.history["transitions"][-2] < cfg.transitions  # the last iteration was the one that crossed
     assert np.all(per_iteration >= cfg.episodes_per_iteration)
     assert replay.online.n_transitions <= cfg.replay_capacity
-    saved = torch.load(online.save_run(tmp_path / "run.pt", result, cfg), weights_only=True)
-    assert saved["online_transitions"] == result.online_transitions and saved["config"]["replay_capacity"] == 250
-    assert torch.equal(saved["models"]["dt"]["embed_state.weight"], result.learner.dt.embed_state.weight)
 
 
 def test_same_seed_same_curves(windows):
@@ -85,16 +83,16 @@ def test_fine_tuning_improves_a_weak_policy(windows):
     cfg = online_config(transitions=4000, episodes_per_iteration=8, batch_size=32, dt_updates_per_iteration=30,
                         dt_learning_rate=1e-3, use_rtgp=False, eval_every=1000)  # fmt: skip
     result, _ = run(windows, cfg, VAL)
-    rewards, success = result.history["val_reward"], result.history["val_success_rate"]
+    rewards, success = result.history["validation"]["reward"], result.history["validation"]["success_rate"]
     assert len(rewards) == 2  # before and after
     assert rewards[-1] > rewards[0] + 0.1 and success[-1] > success[0]
 
 
 def test_load_pretrained_refuses_missing_and_unfinished_runs(windows, tmp_path):
-    with pytest.raises(offline.CheckpointError, match="no offline checkpoint"):
+    with pytest.raises(CheckpointError, match="no offline checkpoint"):
         offline.load_pretrained(tmp_path, OFF, SIM)
     offline.pretrain(windows, SIM, OFF, tmp_path, stop_after=2, progress=False)
-    with pytest.raises(offline.CheckpointError, match="did not finish"):
+    with pytest.raises(CheckpointError, match="did not finish"):
         offline.load_pretrained(tmp_path, OFF, SIM)
     offline.pretrain(windows, SIM, OFF, tmp_path, progress=False)
     dt, rtgp, target = offline.load_pretrained(tmp_path, OFF, SIM)
@@ -118,7 +116,7 @@ def test_odt_replay_starts_with_the_best_offline_episodes_and_replaces_the_worst
 def test_odt_pretrains_and_fine_tunes_end_to_end(windows):
     episodes = dataset.collect(SIM, dataset_config(n_episodes=16, batch_size=16), progress=False)
     cfg = online_config(transitions=200, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1)
-    learner, history = odt.pretrain_odt(windows, SIM, OFF, cfg, eval_target=0.5, progress=False)
+    learner, history, _ = odt.pretrain_odt(windows, SIM, OFF, cfg, eval_target=0.5, progress=False)
     assert len(history["odt_nll"]) == OFF.updates
     assert learner.explorer().target == pytest.approx(1.0) and learner.evaluator().target == 0.5
     start_temperature = float(learner.model.temperature().detach())
@@ -144,7 +142,7 @@ def test_bf16_online_updates_track_fp32(windows):
         replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, off.context,
                                       off.gamma, HORIZON)  # fmt: skip
         otofrl = learner.train_iteration(replay, np.random.default_rng(0))
-        odt_learner, _ = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5, progress=False)
+        odt_learner, _, _ = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5, progress=False)
         losses[off.precision] = otofrl | odt_learner.update(windows.sample(8, np.random.default_rng(1)))
     for key, exact in losses["fp32"].items():
         assert np.isfinite(losses["bf16"][key]), key
@@ -202,13 +200,13 @@ def test_online_checkpoint_of_another_config_or_other_weights_is_refused(windows
         return online.finetune(learner, replay, SIM, cfg, checkpoint=path, stop_after=1, progress=False)
 
     go(cfg)
-    with pytest.raises(offline.CheckpointError, match="online_fraction: checkpoint 0.5 vs config 0.25"):
+    with pytest.raises(CheckpointError, match="online_fraction: checkpoint 0.5 vs config 0.25"):
         go(online_config(**{**cfg.__dict__, "online_fraction": 0.25}))
-    with pytest.raises(offline.CheckpointError, match="start: checkpoint"):
+    with pytest.raises(CheckpointError, match="start: checkpoint"):
         go(cfg, seed=1)
     go(online_config(**{**cfg.__dict__, "transitions": 200}))  # a longer budget goes on
     path.write_bytes(path.read_bytes()[:100])
-    with pytest.raises(offline.CheckpointError, match="run.pt: not a readable online checkpoint"):
+    with pytest.raises(CheckpointError, match="run.pt: not a readable online checkpoint"):
         go(cfg)
 
 
@@ -228,8 +226,8 @@ def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulat
     replay = go(SIM)
     saved = torch.load(path, weights_only=False)["replay"]
     assert "online_episodes" not in saved and len(saved["online_seeds"]) == 4
-    assert saved["online_digests"] == [online.episode_digest(ep) for ep in replay.online.episodes]
-    with pytest.raises(offline.CheckpointError, match="run.pt: D_o cannot be rebuilt: 4 of 4 episodes"):
+    assert saved["online_digests"] == [episode_digest(ep) for ep in replay.online.episodes]
+    with pytest.raises(CheckpointError, match="run.pt: the replay memory cannot be rebuilt: 4 of 4 episodes"):
         go(sim_config(human_v_pref=0.9))
 
 
@@ -240,8 +238,10 @@ def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp
                         checkpoint_every=1)  # fmt: skip
 
     def go(folder, stop_pretraining=None, stop_online=None):
-        learner, history = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5, checkpoint=folder / "pre.pt",
-                                            stop_after=stop_pretraining, progress=False)  # fmt: skip
+        learner, history, seconds = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5,
+                                                     checkpoint=folder / "pre.pt", stop_after=stop_pretraining,
+                                                     progress=False)  # fmt: skip
+        assert seconds > 0  # summed over the resumed parts
         if stop_pretraining is not None:
             return None, history
         replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
@@ -252,11 +252,10 @@ def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp
     go(tmp_path / "b", stop_pretraining=3)
     go(tmp_path / "b", stop_online=1)
     resumed, resumed_history = go(tmp_path / "b")
-    curves = [{k: v for k, v in h.items() if k != "update_seconds"} for h in (resumed_history, whole_history)]
-    assert curves[0] == curves[1] and len(whole_history["odt_nll"]) == len(resumed_history["update_seconds"]) == 6
+    assert resumed_history == whole_history and len(whole_history["odt_nll"]) == 6
     assert resumed.history == whole.history  # exploration draws included: the generator was restored
     torch.testing.assert_close(_all_weights(resumed.learner), _all_weights(whole.learner), rtol=0, atol=0)
     other = online_config(**{**cfg.__dict__, "odt_init_temperature": 0.2})
-    with pytest.raises(offline.CheckpointError, match="online.odt_init_temperature: checkpoint 0.1 vs config 0.2"):
+    with pytest.raises(CheckpointError, match="online.odt_init_temperature: checkpoint 0.1 vs config 0.2"):
         odt.pretrain_odt(windows, SIM, off, other, eval_target=0.5, checkpoint=tmp_path / "a" / "pre.pt",
                          progress=False)  # fmt: skip

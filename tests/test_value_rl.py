@@ -13,6 +13,7 @@ from otofrl_lib.policies.value import ValuePolicy, holonomic_actions, propagate
 from otofrl_lib.sim import crowd, observe, scenarios
 from otofrl_lib.sim.observe import FEATURES
 from otofrl_lib.train import value_rl
+from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
 F = {name: i for i, name in enumerate(FEATURES)}
@@ -142,11 +143,11 @@ TINY = value_rl_config(il_episodes=4, il_epochs=3, rl_episodes=4, n_envs=2, trai
 @pytest.mark.parametrize("method", ["SARL", "LSTM-RL"])
 def test_training_runs_end_to_end_and_is_deterministic(method):
     val = eval_config(split="val", n_episodes=2, batch_size=2)
-    value, history = value_rl.train_value_rl(method, SIM, TINY, validation=val, progress=False)
-    again, _ = value_rl.train_value_rl(method, SIM, TINY, progress=False)
-    assert history["episodes"] == [2, 4] and history["val_episode"] == [0, 2, 4]
+    run = value_rl.train_value_rl(method, SIM, TINY, validation=val, progress=False)
+    value, history, again = run.model, run.history, value_rl.train_value_rl(method, SIM, TINY, progress=False).model
+    assert history["episodes"] == [2, 4] and history["validation"]["step"] == [0, 2, 4]
     assert len(history["il_loss"]) == 3 and history["il_loss"][-1] < history["il_loss"][0]
-    assert history["transitions_consumed"] > 4 and history["epsilon"] == [0.5, pytest.approx(0.5 - 0.4 * 2 / 4000)]
+    assert run.transitions > 4 and history["epsilon"] == [0.5, pytest.approx(0.5 - 0.4 * 2 / 4000)]
     for a, b in zip(value.parameters(), again.parameters()):
         assert torch.equal(a, b)
     with pytest.raises(ValueError, match="allowed"):
@@ -165,6 +166,37 @@ def test_a_short_run_improves_the_validation_return(method):
         torch.manual_seed(cfg.seed)  # train_value_rl initialises from the same seed
         untrained = value_rl.build_value(method)
     before = evaluate(ValuePolicy(untrained, sim, cfg.gamma), sim, val, progress=False).summary
-    _, history = value_rl.train_value_rl(method, sim, cfg, validation=val, progress=False)
-    assert history["val_episode"] == [0, 8]
-    assert history["val_reward"][-1] > before["reward"] + 0.3, (before, history["val_reward"])
+    curve = value_rl.train_value_rl(method, sim, cfg, validation=val, progress=False).history["validation"]
+    assert curve["step"] == [0, 8]
+    assert curve["reward"][-1] > before["reward"] + 0.3, (before, curve["reward"])
+
+
+def test_the_memory_rebuilds_its_rows_from_the_episodes_it_holds(tmp_path):
+    episodes = value_rl.demonstrations(value_rl_config(il_episodes=6, n_envs=6), SIM)
+    memory = value_rl.ReplayMemory(130, episodes[0]["observations"].shape[1:])  # a few episodes wrap the ring
+    memory.push_episodes(episodes)
+    assert memory.pushed > 2 * memory.capacity and len(memory.episodes) < len(episodes)
+    rebuilt = value_rl.ReplayMemory(130, episodes[0]["observations"].shape[1:])
+    rebuilt.load_state_dict(memory.state_dict(), SIM, tmp_path / "run.pt")
+    for name in ("states", "next_states", "rewards", "terminal"):
+        np.testing.assert_array_equal(getattr(rebuilt, name), getattr(memory, name))
+    assert (rebuilt.size, rebuilt.cursor, rebuilt.pushed) == (memory.size, memory.cursor, memory.pushed)
+
+
+@pytest.mark.parametrize("stop_after", [0, 3])
+def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, stop_after):
+    cfg = value_rl_config(il_episodes=4, il_epochs=2, rl_episodes=8, n_envs=2, train_batches=2, batch_size=16,
+                          capacity=150, target_update_interval=2, eval_every=4, eval_episodes=2, checkpoint_every=2,
+                          device="cpu")  # fmt: skip
+    val = eval_config(split="val", n_episodes=2, batch_size=2)
+    whole = value_rl.train_value_rl("SARL", SIM, cfg, validation=val, progress=False)
+    path = tmp_path / "sarl.pt"
+    part = value_rl.train_value_rl("SARL", SIM, cfg, validation=val, checkpoint=path, stop_after=stop_after,
+                                   progress=False)  # fmt: skip
+    assert part.history["episodes"][-1:] == ([] if stop_after == 0 else [4])  # whole rounds: 2 and 4
+    resumed = value_rl.train_value_rl("SARL", SIM, cfg, validation=val, checkpoint=path, progress=False)
+    assert resumed.history == whole.history and resumed.transitions == whole.transitions
+    for a, b in zip(resumed.model.parameters(), whole.model.parameters()):
+        assert torch.equal(a, b)
+    with pytest.raises(CheckpointError, match="method: checkpoint 'SARL' vs config 'LSTM-RL'"):
+        value_rl.train_value_rl("LSTM-RL", SIM, cfg, checkpoint=path, progress=False)

@@ -17,9 +17,7 @@ from otofrl_lib.sim.env import CircleCrossingEnv
 def collect(sim: SimConfig, ds: DatasetConfig, progress: bool = True) -> list[dict]:
     """Play the ORCA robot on training scenarios first_scenario ... first_scenario + n - 1."""
     seeds = scenarios.scenario_seed("train", ds.first_scenario + np.arange(ds.n_episodes))
-    policy = OrcaPolicy(safety_space=ds.safety_space, time_step=sim.time_step,
-                        neighbor_dist=sim.orca_neighbor_dist, max_neighbors=sim.orca_max_neighbors,
-                        time_horizon=sim.orca_time_horizon)  # fmt: skip
+    policy = OrcaPolicy.from_sim(sim, safety_space=ds.safety_space)
     return rollout(policy, seeds, sim, batch_size=ds.batch_size, progress=progress)
 
 

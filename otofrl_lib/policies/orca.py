@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from otofrl_lib.config import SimConfig
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.sim import orca
 from otofrl_lib.sim.crowd import ORCA_RADIUS_MARGIN, preferred_velocity
@@ -32,6 +33,13 @@ class OrcaPolicy(Policy):
     # less (as a regressor that shrinks the manoeuvres would), above 1 more. Diagnostics only.
     avoidance_gain: float = 1.0
     name: str = "ORCA"
+
+    @classmethod
+    def from_sim(cls, sim: SimConfig, safety_space: float, **options) -> OrcaPolicy:
+        """The ORCA robot with the simulator's ORCA parameters (``sim.orca_*``) and time step: how every
+        stage builds it. ``options``: ``avoidance_gain``, ``name``."""
+        return cls(safety_space=safety_space, time_step=sim.time_step, neighbor_dist=sim.orca_neighbor_dist,
+                   max_neighbors=sim.orca_max_neighbors, time_horizon=sim.orca_time_horizon, **options)  # fmt: skip
 
     def __post_init__(self):
         if self.safety_space < 0:

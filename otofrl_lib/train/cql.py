@@ -14,7 +14,7 @@ r + gamma (1 - terminated) min_i Q'_i(s', a'), a' ~ pi(s') (the authors' determi
 backup, no entropy term). The first ``bc_updates`` actor updates clone the dataset actions
 (the authors' policy_eval_start), the rest maximise min_i Q - temperature * log pi.
 
-Given a ``run_dir``, training checkpoints every ``checkpoint_every`` updates (networks,
+Given a ``checkpoint`` file, training checkpoints every ``checkpoint_every`` updates (networks,
 optimisers, temperatures, random states, history) and resumes from there.
 """
 
@@ -23,7 +23,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -31,11 +30,11 @@ import torch
 from tqdm.auto import tqdm
 
 from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
-from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
 from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
-from otofrl_lib.train.offline import read_checkpoint, resolve_device, resume_identity, save_atomic, to_tensors
+from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, record_validation, resolve_device,
+                                     resume_identity, seeded, to_tensors, validation_curve)
 
 KEYS = ("states", "actions", "rewards", "next_states", "terminated")
 CHECKPOINT = "cql.pt"
@@ -85,7 +84,6 @@ class CQL:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_learning_rate)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.critic_learning_rate)
         self.updates = 0
-        self.train_seconds = 0.0  # wall time of the updates so far, over every resumed part
 
     def set_state_statistics(self, mean, std) -> None:
         """Standardise the states every network reads by ``mean`` and ``std`` ([S] each)."""
@@ -172,8 +170,7 @@ class CQL:
         """Everything an update reads or changes."""
         state = {name: getattr(self, name).state_dict() for name in self._MODULES}
         return state | {"log_temperature": self.log_temperature.detach().clone(),
-                        "log_alpha": self.log_alpha.detach().clone(), "updates": self.updates,
-                        "train_seconds": self.train_seconds}  # fmt: skip
+                        "log_alpha": self.log_alpha.detach().clone(), "updates": self.updates}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
         for name in self._MODULES:
@@ -181,60 +178,53 @@ class CQL:
         with torch.no_grad():  # in place: the optimisers hold these very tensors
             self.log_temperature.copy_(state["log_temperature"])
             self.log_alpha.copy_(state["log_alpha"])
-        self.updates, self.train_seconds = state["updates"], state["train_seconds"]
+        self.updates = state["updates"]
 
 
-def _identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:
+def run_identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:
     """The config a resumed run must share, with the data's size and widths."""
     return resume_identity(cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1],
                            act_dim=data["actions"].shape[1])  # fmt: skip
 
 
-def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, run_dir: str | Path | None = None,
+def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, checkpoint: str | Path | None = None,
               validation: EvalConfig | None = None, stop_after: int | None = None,
-              progress: bool = True) -> tuple[CQL, dict[str, list]]:  # fmt: skip
+              progress: bool = True) -> TrainingRun:  # fmt: skip
     """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data`` (``transitions``).
 
-    ``run_dir``: checkpoint there and resume from its checkpoint (None: neither).
+    Returns the learner, the curves (losses per update, the validation curve under
+    ``validation``), the loop's wall seconds over every resumed part and U = every transition.
+    ``checkpoint``: a file to checkpoint to and resume from (None: neither).
     ``stop_after`` ends the run after that many updates in total, as an interruption would.
     """
     missing = [k for k in KEYS if k not in data]
     if missing:
         raise KeyError(f"CQL data lacks {missing}; build it with train.cql.transitions(episodes)")
-    device = resolve_device(cfg.device)
-    path = None if run_dir is None else Path(run_dir) / CHECKPOINT
-    history: dict[str, list] = {"val_update": [], "val_success_rate": [], "val_reward": []}
-    with torch.random.fork_rng(devices=[]):  # initialisation and every draw, scoped and seeded
-        torch.manual_seed(cfg.seed)
+    device = resolve_device(cfg.device, "cql")
+    resume = Checkpointer(checkpoint, run_identity(cfg, data), "CQL")
+    n_data = len(data["states"])
+    history: dict = {"validation": validation_curve("update")}
+    with seeded(cfg.seed, device):  # initialisation and every draw, scoped and seeded
         learner = CQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
         if cfg.standardize_states:
             learner.set_state_statistics(*feature_statistics(data["states"]))
         rng = np.random.default_rng(cfg.seed)
-        if path is not None and path.exists():
-            state = read_checkpoint(path, _identity(cfg, data), device, "CQL")
+        state = resume.load(rng)
+        clock = TrainClock()
+        if state is not None:
             learner.load_state_dict(state["learner"])
-            rng.bit_generator.state = state["numpy_rng"]
-            torch.set_rng_state(state["torch_rng"])
-            history = state["history"]
-
-        def checkpoint():
-            save_atomic(path, {"learner": learner.state_dict(), "numpy_rng": rng.bit_generator.state,
-                               "torch_rng": torch.get_rng_state(), "history": history,
-                               "identity": _identity(cfg, data), "config": dataclasses.asdict(cfg)})  # fmt: skip
+            history, clock = state["history"], TrainClock(state["seconds"])
 
         end = cfg.updates if stop_after is None else min(cfg.updates, stop_after)
         for _ in tqdm(range(learner.updates, end), initial=learner.updates, total=end, desc="CQL",
                       disable=not progress, leave=False):  # fmt: skip
-            start = time.perf_counter()
-            pick = rng.integers(len(data["states"]), size=cfg.batch_size)
-            for key, value in learner.update(to_tensors({k: data[k][pick] for k in KEYS}, device)).items():
-                history.setdefault(key, []).append(value)
-            learner.train_seconds += time.perf_counter() - start
-            if validation is not None and (learner.updates % cfg.eval_every == 0 or learner.updates == cfg.updates):
-                result = evaluate(learner.policy(), sim, validation, progress=False)
-                history["val_update"].append(learner.updates)
-                history["val_success_rate"].append(result.summary["success_rate"])
-                history["val_reward"].append(result.summary["reward"])
-            if path is not None and (learner.updates % cfg.checkpoint_every == 0 or learner.updates == end):
-                checkpoint()
-    return learner, history
+            with clock.running():
+                pick = rng.integers(n_data, size=cfg.batch_size)
+                for key, value in learner.update(to_tensors({k: data[k][pick] for k in KEYS}, device)).items():
+                    history.setdefault(key, []).append(value)
+                if validation is not None and (learner.updates % cfg.eval_every == 0 or learner.updates == cfg.updates):
+                    record_validation(history["validation"], learner.policy(), sim, validation, learner.updates, n_data)
+            if learner.updates % cfg.checkpoint_every == 0 or learner.updates == end:
+                resume.save(rng, learner=learner.state_dict(), history=history, seconds=clock.seconds,
+                            config=dataclasses.asdict(cfg))
+    return TrainingRun(learner, history, clock.seconds, n_data)

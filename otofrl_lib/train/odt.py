@@ -17,7 +17,6 @@ warm-up, clip) and online transition budget as OTOFRL; what differs is ODT's own
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +30,8 @@ from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, tempera
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.train.offline import (autocast, make_optimizer, read_checkpoint, resolve_device, resume_identity,
-                                     save_atomic, to_tensors)
+from otofrl_lib.train.common import (Checkpointer, TrainClock, autocast, make_optimizer, resolve_device,
+                                     resume_identity, seeded, to_tensors)
 from otofrl_lib.train.online import Learner
 
 
@@ -109,9 +108,10 @@ class OdtLearner(Learner):
 
 def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig, on: OnlineConfig, *,
                  eval_target: float, checkpoint: str | Path | None = None, stop_after: int | None = None,
-                 progress: bool = True) -> tuple[OdtLearner, dict[str, list]]:  # fmt: skip
-    """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online)
-    and the curves (a value per update: losses, temperature, wall time ``update_seconds``).
+                 progress: bool = True) -> tuple[OdtLearner, dict[str, list], float | None]:  # fmt: skip
+    """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online),
+    the curves (a value per update: losses and temperature) and the loop's wall seconds over every
+    resumed part.
 
     ``checkpoint``: a file holding the learner, the random states, the update count and the
     curves, written every ``off.checkpoint_every`` updates and at the end; a run that finds it
@@ -121,36 +121,34 @@ def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
     identity = resume_identity(off, method="ODT", eval_target=eval_target, n_episodes=len(windows.lengths),
                                n_humans=sim.n_humans, max_steps=sim.max_steps, v_max=sim.v_max,
                                **{f"online.{key}": getattr(on, key) for key in ODT_PRETRAINING_KEYS})  # fmt: skip
-    path = None if checkpoint is None else Path(checkpoint)
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(off.seed)
+    resume = Checkpointer(checkpoint, identity, "ODT pre-training")
+    device = resolve_device(off.device, "offline")
+    with seeded(off.seed, device):
         model = build_odt(off, on, sim)
         model.set_state_statistics(*windows.state_statistics())
-        model.to(resolve_device(off.device))
+        model.to(device)
         learner = OdtLearner(model, off, on, learning_rate=off.learning_rate, warmup_updates=off.warmup_updates,
                              eval_target=eval_target, max_steps=sim.max_steps)  # fmt: skip
         rng = np.random.default_rng(off.seed)
         history: dict[str, list] = {}
-        done = 0
-        if path is not None and path.exists():
-            state = read_checkpoint(path, identity, torch.device("cpu"), "ODT pre-training")
+        done, clock = 0, TrainClock()
+        state = resume.load(rng)
+        if state is not None:
             learner.load_training_state(state["learner"])
-            rng.bit_generator.state = state["numpy_rng"]
-            torch.set_rng_state(state["torch_rng"])
             history, done = state["history"], state["update"]
+            # Files written before the clock timed each update alone, in "update_seconds".
+            clock = TrainClock(state["seconds"] if "seconds" in state else sum(history.pop("update_seconds")))
         end = off.updates if stop_after is None else min(off.updates, stop_after)
         for update in tqdm(range(done + 1, end + 1), initial=done, total=end, desc="ODT pre-training",
                            disable=not progress, leave=False):  # fmt: skip
-            start = time.perf_counter()
-            for key, value in learner.update(windows.sample(off.batch_size, rng)).items():
-                history.setdefault(key, []).append(value)
-            history.setdefault("update_seconds", []).append(time.perf_counter() - start)
-            if path is not None and (update % off.checkpoint_every == 0 or update == end):
-                save_atomic(path, {"learner": learner.training_state(), "numpy_rng": rng.bit_generator.state,
-                                   "torch_rng": torch.get_rng_state(), "history": history, "update": update,
-                                   "identity": identity})  # fmt: skip
+            with clock.running():
+                for key, value in learner.update(windows.sample(off.batch_size, rng)).items():
+                    history.setdefault(key, []).append(value)
+            if update % off.checkpoint_every == 0 or update == end:
+                resume.save(rng, learner=learner.training_state(), history=history, update=update,
+                            seconds=clock.seconds)
     model.eval()
-    return learner, history
+    return learner, history, clock.seconds
 
 
 def odt_replay(episodes: list[dict], on: OnlineConfig, context: int, gamma: float, horizon: int) -> HybridReplay:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,22 +32,24 @@ import torch
 from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, OfflineConfig, OnlineConfig, SimConfig
-from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.dt import DecisionTransformer
 from otofrl_lib.models.rtgp import RTGP
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.rollout import replay_actions, rollout
+from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
-from otofrl_lib.train.offline import (CheckpointError, apply_update, autocast, dt_loss, make_optimizer,
-                                     read_checkpoint, resume_identity, save_atomic, to_tensors)
+from otofrl_lib.train.common import (Checkpointer, TrainClock, autocast, compact_episodes, expand_episodes,
+                                     make_optimizer, record_validation, resume_identity, seeded,
+                                     to_tensors, validation_curve, with_validation_curve)
+from otofrl_lib.train.offline import apply_update, dt_loss
 
 
 class Learner(ABC):
     """What the online loop needs from a method: its two policies and one iteration of updates."""
 
     name: str
+    device: torch.device  # where its models live
 
     @abstractmethod
     def explorer(self) -> Policy:
@@ -100,6 +101,7 @@ class OtofrlLearner(Learner):
         self.dt, self.rtgp, self.cfg, self.name = dt, rtgp, cfg, name
         self.gamma, self.clip, self.precision = offline.gamma, offline.grad_clip, offline.precision
         self.target_return, self.max_steps = target_return, max_steps
+        self.device = next(dt.parameters()).device
         # No warm-up online: the models arrive trained, at the step sizes of their timescales.
         self.dt_opt, self.dt_sched = make_optimizer(dt.parameters(), cfg.dt_learning_rate, offline.weight_decay, 0)
         self.rtgp_opt, self.rtgp_sched = make_optimizer(rtgp.parameters(), cfg.rtgp_learning_rate,
@@ -121,10 +123,9 @@ class OtofrlLearner(Learner):
     def rtgp_update(self, replay: HybridReplay, rng: np.random.Generator) -> float:
         """One fast-timescale step on individual transitions; refreshes their priorities."""
         windows, picks = replay.sample(self.cfg.batch_size, rng)
-        device = next(self.rtgp.parameters()).device
-        b = to_tensors(windows, device)
+        b = to_tensors(windows, self.device)
         self.rtgp.train()
-        with autocast(device, self.precision):
+        with autocast(self.device, self.precision):
             error = last_step_error(self.rtgp, b)  # [B]
         loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip)
         replay.update_errors(picks, error.abs().detach().cpu().numpy())
@@ -134,9 +135,8 @@ class OtofrlLearner(Learner):
         """One slow-timescale step on K-step trajectory segments (eq. 16)."""
         windows, _ = replay.sample(self.cfg.batch_size, rng)
         self.dt.train()
-        device = next(self.dt.parameters()).device
-        b = to_tensors(windows, device)
-        with autocast(device, self.precision):
+        b = to_tensors(windows, self.device)
+        with autocast(self.device, self.precision):
             loss = dt_loss(self.dt, b)
         return apply_update(self.dt, self.dt_opt, self.dt_sched, loss, self.clip)
 
@@ -172,14 +172,6 @@ class OnlineRun:
     history: dict[str, list] = field(default_factory=dict)
 
 
-def _curve_point(history: dict, learner: Learner, sim: SimConfig, validation: EvalConfig, iteration: int, online: int):
-    result = evaluate(learner.evaluator(), sim, validation, progress=False)
-    history["val_iteration"].append(iteration)
-    history["val_transitions"].append(online)
-    for key in ("success_rate", "collision_rate", "reward"):
-        history[f"val_{key}"].append(result.summary[key])
-
-
 def weights_fingerprint(state: dict) -> str:
     """sha256 over a nested state dict's tensors and values: which weights a run started from."""
     digest = hashlib.sha256()
@@ -198,35 +190,19 @@ def weights_fingerprint(state: dict) -> str:
     return digest.hexdigest()
 
 
-def episode_digest(episode: dict) -> str:
-    """sha256 over what an update reads of an episode: observations, actions, rewards, end flags."""
-    digest = hashlib.sha256()
-    for key in ("observations", "actions", "rewards", "terminations", "truncations"):
-        digest.update(np.ascontiguousarray(episode[key]).tobytes())
-    return digest.hexdigest()
-
-
 def _compact_replay(state: dict) -> dict:
-    """``HybridReplay.state_dict()`` with D_o kept as what rebuilds it: each episode's scenario seed
-    and actions, and a digest that proves the rebuild. About 1 MB instead of ~30 MB for a full D_o
-    of 10^5 transitions, so a run's checkpoint is small enough to keep in git."""
-    episodes = state["online_episodes"]
+    """``HybridReplay.state_dict()`` with D_o kept as seeds and actions (``compact_episodes``), so a run's
+    checkpoint is small enough to keep in git (~1 MB instead of ~30 MB for a full D_o)."""
+    compact = compact_episodes(state["online_episodes"])
     return {**{k: v for k, v in state.items() if k != "online_episodes"},
-            "online_seeds": [int(ep["seed"]) for ep in episodes], "online_actions": [ep["actions"] for ep in episodes],
-            "online_digests": [episode_digest(ep) for ep in episodes]}  # fmt: skip
+            **{f"online_{key}": value for key, value in compact.items()}}  # fmt: skip
 
 
 def _expand_replay(state: dict, sim: SimConfig, path: Path) -> dict:
     """The inverse of ``_compact_replay``: D_o's episodes replayed in the simulator, checked by digest."""
-    seeds, digests = state["online_seeds"], state["online_digests"]
-    episodes = replay_actions(seeds, state["online_actions"], sim)
-    differ = [seed for seed, ep, digest in zip(seeds, episodes, digests) if episode_digest(ep) != digest]
-    if differ:
-        raise CheckpointError(f"{path}: D_o cannot be rebuilt: {len(differ)} of {len(seeds)} episodes (scenario "
-                              f"seeds {differ[:3]}) play differently than when the checkpoint was written, so the "
-                              "simulator or the sim config changed; delete the checkpoint to start the run over")  # fmt: skip
+    compact = {key: state[f"online_{key}"] for key in ("seeds", "actions", "digests")}
     rest = {k: v for k, v in state.items() if k not in ("online_seeds", "online_actions", "online_digests")}
-    return {**rest, "online_episodes": episodes}
+    return {**rest, "online_episodes": expand_episodes(compact, sim, path)}
 
 
 def finetune(
@@ -254,63 +230,47 @@ def finetune(
     """
     identity = resume_identity(cfg, method=learner.name, start=weights_fingerprint(learner.state_dict()),
                                n_offline_episodes=0 if replay.offline is None else replay.offline.n_episodes)  # fmt: skip
-    path = None if checkpoint is None else Path(checkpoint)
-    history = {k: [] for k in ("iteration", "transitions", "episode_return", "val_iteration", "val_transitions",
-                               "val_success_rate", "val_collision_rate", "val_reward")}  # fmt: skip
+    resume = Checkpointer(checkpoint, identity, "online")
+    history = {"iteration": [], "transitions": [], "episode_return": [], "validation": validation_curve("iteration")}
     rng = np.random.default_rng(cfg.seed)
     loop = {"online": 0, "iteration": 0, "next_scenario": cfg.first_scenario, "seconds": 0.0}
-    with torch.random.fork_rng(devices=[]):  # dropout's draws, scoped as in offline pre-training
-        torch.manual_seed(cfg.seed)
-        if path is not None and path.exists():
-            state = read_checkpoint(path, identity, torch.device("cpu"), "online")
+    with seeded(cfg.seed, learner.device):  # dropout's draws, scoped as in offline pre-training
+        state = resume.load(rng)
+        if state is not None:
             learner.load_training_state(state["learner"])
-            replay.load_state_dict(_expand_replay(state["replay"], sim, path))
-            rng.bit_generator.state = state["numpy_rng"]
-            torch.set_rng_state(state["torch_rng"])
-            history, loop = state["history"], state["loop"]
+            replay.load_state_dict(_expand_replay(state["replay"], sim, resume.path))
+            history, loop = with_validation_curve(state["history"], "iteration"), state["loop"]
         elif validation is not None:
-            _curve_point(history, learner, sim, validation, 0, 0)
-
-        def save():
-            save_atomic(path, {"learner": learner.training_state(), "replay": _compact_replay(replay.state_dict()),
-                               "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-                               "history": history, "loop": loop, "identity": identity,
-                               "config": dataclasses.asdict(cfg)})  # fmt: skip
+            record_validation(history["validation"], learner.evaluator(), sim, validation, 0, 0)
+        clock = TrainClock(loop["seconds"])
 
         bar = tqdm(total=cfg.transitions, initial=min(loop["online"], cfg.transitions), desc=f"online {learner.name}",
                    disable=not progress, leave=False)  # fmt: skip
         while loop["online"] < cfg.transitions and (stop_after is None or loop["iteration"] < stop_after):
-            start = time.perf_counter()
-            seeds = scenarios.scenario_seed("train", loop["next_scenario"] + np.arange(cfg.episodes_per_iteration))
-            loop["next_scenario"] += cfg.episodes_per_iteration
-            episodes = rollout(learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False)
-            steps = sum(len(ep["actions"]) for ep in episodes)
-            replay.online.add(episodes, np.full(len(episodes), replay.largest_error()))
-            losses = learner.train_iteration(replay, rng)
-            loop["online"] += steps
-            loop["iteration"] += 1
-            iteration, online = loop["iteration"], loop["online"]
-            bar.update(steps)
-            history["iteration"].append(iteration)
-            history["transitions"].append(online)
-            history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
-            for key, value in losses.items():
-                history.setdefault(key, []).append(value)
-            finished = online >= cfg.transitions
-            if validation is not None and (iteration % cfg.eval_every == 0 or finished):
-                _curve_point(history, learner, sim, validation, iteration, online)
-                bar.set_postfix(val_success=history["val_success_rate"][-1])
-            loop["seconds"] += time.perf_counter() - start
-            if path is not None and (iteration % cfg.checkpoint_every == 0 or finished or iteration == stop_after):
-                save()
+            with clock.running():
+                seeds = scenarios.scenario_seed("train", loop["next_scenario"] + np.arange(cfg.episodes_per_iteration))
+                loop["next_scenario"] += cfg.episodes_per_iteration
+                episodes = rollout(learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False)
+                steps = sum(len(ep["actions"]) for ep in episodes)
+                replay.online.add(episodes, np.full(len(episodes), replay.largest_error()))
+                losses = learner.train_iteration(replay, rng)
+                loop["online"] += steps
+                loop["iteration"] += 1
+                iteration, online = loop["iteration"], loop["online"]
+                bar.update(steps)
+                history["iteration"].append(iteration)
+                history["transitions"].append(online)
+                history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
+                for key, value in losses.items():
+                    history.setdefault(key, []).append(value)
+                finished = online >= cfg.transitions
+                if validation is not None and (iteration % cfg.eval_every == 0 or finished):
+                    summary = record_validation(history["validation"], learner.evaluator(), sim, validation,
+                                                iteration, online)  # fmt: skip
+                    bar.set_postfix(val_success=summary["success_rate"])
+            loop["seconds"] = clock.seconds
+            if iteration % cfg.checkpoint_every == 0 or finished or iteration == stop_after:
+                resume.save(rng, learner=learner.training_state(), replay=_compact_replay(replay.state_dict()),
+                            history=history, loop=loop, config=dataclasses.asdict(cfg))
         bar.close()
     return OnlineRun(learner, loop["online"], loop["seconds"], history)
-
-
-def save_run(path: str | Path, run: OnlineRun, cfg: OnlineConfig) -> Path:
-    """The fine-tuned models with their config, curves and budget (atomic)."""
-    path = Path(path)
-    save_atomic(path, {"method": run.learner.name, "models": run.learner.state_dict(),
-                       "config": dataclasses.asdict(cfg), "online_transitions": run.online_transitions,
-                       "history": run.history})  # fmt: skip
-    return path

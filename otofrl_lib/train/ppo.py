@@ -14,22 +14,28 @@ pays ``pot_factor * (last distance to the goal - distance now)`` on the steps th
 neither terminal, timed out nor uncomfortable, and only those steps move the last distance
 on). Without it no episode of random exploration gets near the goal 8 m away, so eq. 5's
 success reward is never seen. Episode returns, validation and test use eq. 5 alone.
+
+Given a ``checkpoint`` file, the run checkpoints every ``checkpoint_every`` updates (model,
+optimiser, the environments' states and recurrent states, the best-validated weights, random
+states, curves) and resumes from there as if it had not stopped.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, PPOConfig, SimConfig
-from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.dsrnn import DSRNN
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.sim import crowd, scenarios
-from otofrl_lib.train.offline import resolve_device
+from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, record_validation, resolve_device,
+                                     resume_identity, seeded, validation_curve)
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, gamma: float,
@@ -138,6 +144,24 @@ class Collector:
         self.steps += t_steps * b
         return Rollout(**buf, hidden=start_hidden)
 
+    _ARRAYS = ("masks", "last_distance", "episode_return")
+
+    def state_dict(self) -> dict:
+        """Where the environments are: their states, recurrent states and counters (the observation follows)."""
+        return {"state": dataclasses.asdict(self.state), "hidden": self.hidden, "next_scenario": self.scenarios.next_index,
+                "finished_returns": self.finished_returns, "steps": self.steps,
+                **{name: getattr(self, name) for name in self._ARRAYS}}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        self.state = crowd.CrowdState(**state["state"])
+        self.obs = crowd.observation(self.state, self.sim)
+        self.hidden = {k: v.to(self.device) for k, v in state["hidden"].items()}
+        # Scenarios are pure functions of their index: a stream started there hands out the same ones.
+        self.scenarios = crowd.ScenarioStream(self.sim, first=state["next_scenario"])
+        self.finished_returns, self.steps = list(state["finished_returns"]), state["steps"]
+        for name in self._ARRAYS:
+            setattr(self, name, state[name].copy())
+
 
 def update(model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOConfig,
            rng: np.random.Generator) -> dict[str, float]:  # fmt: skip
@@ -195,45 +219,68 @@ class RecurrentPolicy(Policy):
         return mean.cpu().numpy()
 
 
+def run_identity(cfg: PPOConfig, sim: SimConfig) -> dict:
+    return resume_identity(cfg, **{f"sim.{k}": v for k, v in dataclasses.asdict(sim).items()})
+
+
+def selected_weights(last: dict, best: dict | None) -> dict:
+    """The weights a run tests: the best-validated point's when it kept one, else the last."""
+    return last if best is None else best["weights"]
+
+
 def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None = None,
-              progress: bool = True) -> tuple[DSRNN, dict[str, list]]:  # fmt: skip
+              checkpoint: str | Path | None = None, stop_after: int | None = None,
+              progress: bool = True) -> TrainingRun:  # fmt: skip
     """DS-RNN trained by PPO for ``total_steps`` environment steps (whole rollouts).
 
     With ``validation`` and ``cfg.checkpoint = "best_validation"`` the returned model is the
     one of the validation point with the highest success rate (then reward; the earliest of
     equals), as the authors test a checkpoint they pick; ``history["selected_update"]`` says
-    which. Otherwise it is the last.
+    which. Otherwise it is the last. ``checkpoint``: a file to checkpoint to and resume from
+    (None: neither); ``stop_after`` ends the run after that many updates in total, as an
+    interruption would.
     """
-    device = resolve_device(cfg.device)
+    device = resolve_device(cfg.device, "ppo")
     n_updates = max(1, cfg.total_steps // (cfg.n_envs * cfg.n_steps))
-    history: dict[str, list] = {"update": [], "steps": [], "episode_return": [], "policy": [], "value": [],
-                                "entropy": [], "val_update": [], "val_success_rate": [], "val_reward": []}  # fmt: skip
+    resume = Checkpointer(checkpoint, run_identity(cfg, sim), "DS-RNN")
+    history: dict = {"update": [], "steps": [], "episode_return": [], "policy": [], "value": [], "entropy": [],
+                     "validation": validation_curve("update")}  # fmt: skip
     keep_best = validation is not None and cfg.checkpoint == "best_validation"
-    best: tuple[tuple[float, float], dict, int] | None = None  # (success, reward), weights, update
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(cfg.seed)
+    best: dict | None = None  # the best-validated point: its score (success, reward), weights and update
+    with seeded(cfg.seed, device):
         rng = np.random.default_rng(cfg.seed)
         model = DSRNN().to(device)
         opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate, eps=1e-5)
         collector = Collector(model, sim, cfg)
-        for i in tqdm(range(1, n_updates + 1), desc="DS-RNN PPO", disable=not progress, leave=False):
-            losses = update(model, opt, collector.collect(), cfg, rng)
-            recent = collector.finished_returns[-100:]
-            history["update"].append(i)
-            history["steps"].append(collector.steps)
-            history["episode_return"].append(float(np.mean(recent)) if recent else None)  # None: none finished yet
-            for k, v in losses.items():
-                history[k].append(v)
-            if validation is not None and (i % cfg.eval_every == 0 or i == n_updates):
-                result = evaluate(RecurrentPolicy(model, sim.n_humans), sim, validation, progress=False)
-                history["val_update"].append(i)
-                history["val_success_rate"].append(result.summary["success_rate"])
-                history["val_reward"].append(result.summary["reward"])
-                score = (result.summary["success_rate"], result.summary["reward"])
-                if keep_best and (best is None or score > best[0]):
-                    best = (score, {k: v.detach().clone() for k, v in model.state_dict().items()}, i)
-    if best is not None:
-        model.load_state_dict(best[1])
-    history["selected_update"] = [best[2] if best is not None else n_updates]
+        done, clock = 0, TrainClock()
+        state = resume.load(rng)
+        if state is not None:
+            model.load_state_dict(state["model"]), opt.load_state_dict(state["opt"])
+            collector.load_state_dict(state["collector"])
+            history, best, done, clock = state["history"], state["best"], state["update"], TrainClock(state["seconds"])
+        end = n_updates if stop_after is None else min(n_updates, stop_after)
+        for i in tqdm(range(done + 1, end + 1), initial=done, total=end, desc="DS-RNN PPO", disable=not progress,
+                      leave=False):  # fmt: skip
+            with clock.running():
+                losses = update(model, opt, collector.collect(), cfg, rng)
+                recent = collector.finished_returns[-100:]
+                history["update"].append(i)
+                history["steps"].append(collector.steps)
+                history["episode_return"].append(float(np.mean(recent)) if recent else None)  # None: none finished yet
+                for k, v in losses.items():
+                    history[k].append(v)
+                if validation is not None and (i % cfg.eval_every == 0 or i == n_updates):
+                    summary = record_validation(history["validation"], RecurrentPolicy(model, sim.n_humans), sim,
+                                                validation, i, collector.steps)  # fmt: skip
+                    score = [summary["success_rate"], summary["reward"]]
+                    if keep_best and (best is None or score > best["score"]):
+                        best = {"score": score, "weights": {k: v.detach().clone() for k, v in model.state_dict().items()},
+                                "update": i}  # fmt: skip
+            if i % cfg.checkpoint_every == 0 or i == end:
+                resume.save(rng, model=model.state_dict(), opt=opt.state_dict(), collector=collector.state_dict(),
+                            history=history, best=best, update=i, seconds=clock.seconds,
+                            config=dataclasses.asdict(cfg))  # fmt: skip
+    model.load_state_dict(selected_weights(model.state_dict(), best))
+    history["selected_update"] = [best["update"] if best is not None else n_updates]
     model.eval()
-    return model, history
+    return TrainingRun(model, history, clock.seconds, collector.steps)

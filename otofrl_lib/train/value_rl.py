@@ -14,11 +14,18 @@
 Difference from CrowdNav, documented in README: the RL target is computed when a transition
 is sampled, with the current target network (CrowdNav computes it once, when the episode is
 stored).
+
+Given a ``checkpoint`` file, the run checkpoints after imitation and every ``checkpoint_every``
+RL episodes (networks, optimiser, the replay memory as the seeds and actions of its episodes,
+random states, curves) and resumes from there as if it had not stopped.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+from collections import deque
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -27,14 +34,15 @@ from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, SimConfig, ValueRLConfig
 from otofrl_lib.data.windows import returns_to_go
-from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.lstm_rl import LSTMRLValue
 from otofrl_lib.models.sarl import SARLValue
 from otofrl_lib.policies.orca import OrcaPolicy
 from otofrl_lib.policies.value import ValuePolicy
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
-from otofrl_lib.train.offline import resolve_device
+from otofrl_lib.sim.observe import N_FEATURES
+from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, compact_episodes, expand_episodes,
+                                     record_validation, resolve_device, resume_identity, seeded, validation_curve)
 
 VALUE_NETWORKS = {"LSTM-RL": LSTMRLValue, "SARL": SARLValue}
 
@@ -57,7 +65,10 @@ def discounted_values(rewards: np.ndarray, gamma_bar: float) -> np.ndarray:
 
 
 class ReplayMemory:
-    """Ring buffer of (s, r, s', terminal), oldest overwritten first."""
+    """Ring buffer of (s, r, s', terminal), oldest overwritten first.
+
+    It remembers the episodes that still hold rows (``state_dict``: their seeds and actions), so a
+    checkpoint rebuilds the very same rows by replaying them (``load_state_dict``)."""
 
     def __init__(self, capacity: int, obs_shape: tuple[int, ...]):
         self.states = np.zeros((capacity,) + obs_shape, np.float32)
@@ -65,12 +76,19 @@ class ReplayMemory:
         self.rewards = np.zeros(capacity, np.float32)
         self.terminal = np.zeros(capacity, np.float32)
         self.capacity, self.size, self.cursor = capacity, 0, 0
+        self.pushed = 0  # transitions ever pushed
+        self.episodes: deque[dict] = deque()  # the episodes with rows still in the ring, oldest first
+        self._held = 0  # their transitions
 
     def push_episodes(self, episodes: list[dict]) -> None:
         """Every step of the episodes; only a termination (not the time limit) is terminal."""
         for ep in episodes:
             obs = ep["observations"]
             self._push(obs[:-1], ep["rewards"], obs[1:], ep["terminations"])
+            self.episodes.append(ep)
+            self._held += len(ep["rewards"])
+            while self._held - len(self.episodes[0]["rewards"]) >= self.capacity:  # the oldest is overwritten
+                self._held -= len(self.episodes.popleft()["rewards"])
 
     def _push(self, states, rewards, next_states, terminal) -> None:
         rows = (self.cursor + np.arange(len(rewards))) % self.capacity
@@ -78,19 +96,30 @@ class ReplayMemory:
         self.rewards[rows], self.terminal[rows] = rewards, terminal
         self.cursor = int((self.cursor + len(rewards)) % self.capacity)
         self.size = min(self.capacity, self.size + len(rewards))
+        self.pushed += len(rewards)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         pick = rng.integers(self.size, size=batch_size)
         return {"states": self.states[pick], "rewards": self.rewards[pick], "next_states": self.next_states[pick],
                 "terminal": self.terminal[pick]}  # fmt: skip
 
+    def state_dict(self) -> dict:
+        return {"pushed": self.pushed, "episodes": compact_episodes(list(self.episodes))}
+
+    def load_state_dict(self, state: dict, sim: SimConfig, path: Path) -> None:
+        """Replay the held episodes and push them again where they were: the same rows, cursor and size."""
+        episodes = expand_episodes(state["episodes"], sim, path)
+        held = sum(len(ep["rewards"]) for ep in episodes)
+        self.__init__(self.capacity, self.states.shape[1:])
+        self.cursor, self.pushed = (state["pushed"] - held) % self.capacity, state["pushed"] - held
+        self.size = min(self.capacity, self.pushed)
+        self.push_episodes(episodes)
+
 
 def demonstrations(cfg: ValueRLConfig, sim: SimConfig) -> list[dict]:
     """CrowdNav's imitation data: the ORCA robot with ``il_safety_space`` on fresh training scenarios."""
     seeds = scenarios.scenario_seed("train", cfg.first_scenario + np.arange(cfg.il_episodes))
-    policy = OrcaPolicy(safety_space=cfg.il_safety_space, time_step=sim.time_step,
-                        neighbor_dist=sim.orca_neighbor_dist, max_neighbors=sim.orca_max_neighbors,
-                        time_horizon=sim.orca_time_horizon)  # fmt: skip
+    policy = OrcaPolicy.from_sim(sim, safety_space=cfg.il_safety_space)
     return rollout(policy, seeds, sim, batch_size=cfg.n_envs, progress=False)
 
 
@@ -129,64 +158,91 @@ def epsilon(cfg: ValueRLConfig, episode: int) -> float:
     return cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * episode / cfg.epsilon_decay
 
 
+def run_identity(method: str, cfg: ValueRLConfig, sim: SimConfig) -> dict:
+    return resume_identity(cfg, method=method, **{f"sim.{k}": v for k, v in dataclasses.asdict(sim).items()})
+
+
 def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validation: EvalConfig | None = None,
-                   progress: bool = True) -> tuple[nn.Module, dict]:  # fmt: skip
-    """Imitation then RL; returns the value network and the curves (with transitions consumed)."""
-    device = resolve_device(cfg.device)
+                   checkpoint: str | Path | None = None, stop_after: int | None = None,
+                   progress: bool = True) -> TrainingRun:  # fmt: skip
+    """Imitation then RL: the value network, its curves (the validation curve's step: RL episodes),
+    the loop's wall seconds and the transitions consumed (demonstrations and RL episodes).
+
+    ``checkpoint``: a file to checkpoint to and resume from (None: neither). ``stop_after`` ends
+    the run once that many RL episodes are done (0: right after imitation), as an interruption
+    would; the RL rounds stay those of an uninterrupted run.
+    """
+    device = resolve_device(cfg.device, "value_rl")
     gamma_bar = discount_per_step(cfg, sim)
-    history: dict[str, list] = {"rl_loss": [], "episodes": [], "epsilon": [], "episode_return": [],
-                                "val_episode": [], "val_success_rate": [], "val_reward": []}  # fmt: skip
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(cfg.seed)
+    resume = Checkpointer(checkpoint, run_identity(method, cfg, sim), method)
+    history: dict = {"il_loss": [], "rl_loss": [], "episodes": [], "epsilon": [], "episode_return": [],
+                     "validation": validation_curve("RL episode")}  # fmt: skip
+    with seeded(cfg.seed, device):
         rng = np.random.default_rng(cfg.seed)
         value = build_value(method).to(device)
-        demos = demonstrations(cfg, sim)
-        history["il_loss"] = imitate(value, demos, cfg, sim, rng, progress)
-        memory = ReplayMemory(cfg.capacity, demos[0]["observations"].shape[1:])
-        memory.push_episodes(demos)
-        consumed = sum(len(ep["actions"]) for ep in demos)
-        target, opt = copy.deepcopy(value).requires_grad_(False), _sgd(value, cfg.rl_learning_rate)
+        memory = ReplayMemory(cfg.capacity, (sim.n_humans, N_FEATURES))
+        opt = _sgd(value, cfg.rl_learning_rate)
+        state = resume.load(rng)
+        if state is None:
+            clock = TrainClock()
+            with clock.running():
+                demos = demonstrations(cfg, sim)
+                history["il_loss"] = imitate(value, demos, cfg, sim, rng, progress)
+                memory.push_episodes(demos)
+                done, consumed = 0, sum(len(ep["actions"]) for ep in demos)
+                if validation is not None:
+                    record_validation(history["validation"], ValuePolicy(value, sim, cfg.gamma, name=method), sim,
+                                      validation, 0, consumed)  # fmt: skip
+        target = copy.deepcopy(value).requires_grad_(False)
+        if state is not None:
+            value.load_state_dict(state["value"]), target.load_state_dict(state["target"])
+            opt.load_state_dict(state["opt"])
+            memory.load_state_dict(state["memory"], sim, resume.path)
+            history, done, consumed, clock = state["history"], state["done"], state["consumed"], TrainClock(state["seconds"])
 
-        def curve_point(episode):
-            result = evaluate(ValuePolicy(value, sim, cfg.gamma, name=method), sim, validation, progress=False)
-            history["val_episode"].append(episode)
-            history["val_success_rate"].append(result.summary["success_rate"])
-            history["val_reward"].append(result.summary["reward"])
+        def save():
+            resume.save(rng, value=value.state_dict(), target=target.state_dict(), opt=opt.state_dict(),
+                        memory=memory.state_dict(), history=history, done=done, consumed=consumed,
+                        seconds=clock.seconds, config=dataclasses.asdict(cfg))  # fmt: skip
 
-        if validation is not None:
-            curve_point(0)
-        done, first_rl = 0, cfg.first_scenario + cfg.il_episodes
-        bar = tqdm(total=cfg.rl_episodes, desc=f"{method} RL", disable=not progress, leave=False)
-        while done < cfg.rl_episodes:
-            n = min(cfg.n_envs, cfg.rl_episodes - done)
-            explore = epsilon(cfg, done)
-            policy = ValuePolicy(value, sim, cfg.gamma, epsilon=explore, rng=rng, name=method)
-            episodes = rollout(policy, scenarios.scenario_seed("train", first_rl + done + np.arange(n)), sim,
-                               batch_size=n, progress=False)  # fmt: skip
-            memory.push_episodes(episodes)
-            consumed += sum(len(ep["actions"]) for ep in episodes)
-            value.train()
-            losses = []
-            for _ in range(cfg.train_batches * n):
-                b = {k: torch.as_tensor(v, device=device) for k, v in memory.sample(cfg.batch_size, rng).items()}
-                with torch.no_grad():
-                    goal = b["rewards"] + gamma_bar * (1.0 - b["terminal"]) * target(b["next_states"])
-                loss = nn.functional.mse_loss(value(b["states"]), goal)
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                losses.append(float(loss.detach()))
-            before, done = done, done + n
-            if done // cfg.target_update_interval > before // cfg.target_update_interval:
-                target.load_state_dict(value.state_dict())
-            history["rl_loss"].append(float(np.mean(losses)))
-            history["episodes"].append(done)
-            history["epsilon"].append(explore)
-            history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
-            bar.update(n)
-            if validation is not None and (done // cfg.eval_every > before // cfg.eval_every or done == cfg.rl_episodes):
-                curve_point(done)
+        if state is None:
+            save()  # imitation done: the resume point before RL
+        end = cfg.rl_episodes if stop_after is None else min(cfg.rl_episodes, stop_after)
+        first_rl = cfg.first_scenario + cfg.il_episodes
+        bar = tqdm(total=cfg.rl_episodes, initial=done, desc=f"{method} RL", disable=not progress, leave=False)
+        while done < end:
+            with clock.running():
+                n = min(cfg.n_envs, cfg.rl_episodes - done)
+                explore = epsilon(cfg, done)
+                policy = ValuePolicy(value, sim, cfg.gamma, epsilon=explore, rng=rng, name=method)
+                episodes = rollout(policy, scenarios.scenario_seed("train", first_rl + done + np.arange(n)), sim,
+                                   batch_size=n, progress=False)  # fmt: skip
+                memory.push_episodes(episodes)
+                consumed += sum(len(ep["actions"]) for ep in episodes)
+                value.train()
+                losses = []
+                for _ in range(cfg.train_batches * n):
+                    b = {k: torch.as_tensor(v, device=device) for k, v in memory.sample(cfg.batch_size, rng).items()}
+                    with torch.no_grad():
+                        goal = b["rewards"] + gamma_bar * (1.0 - b["terminal"]) * target(b["next_states"])
+                    loss = nn.functional.mse_loss(value(b["states"]), goal)
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    losses.append(float(loss.detach()))
+                before, done = done, done + n
+                if done // cfg.target_update_interval > before // cfg.target_update_interval:
+                    target.load_state_dict(value.state_dict())
+                history["rl_loss"].append(float(np.mean(losses)))
+                history["episodes"].append(done)
+                history["epsilon"].append(explore)
+                history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
+                bar.update(n)
+                if validation is not None and (done // cfg.eval_every > before // cfg.eval_every or done == cfg.rl_episodes):
+                    record_validation(history["validation"], ValuePolicy(value, sim, cfg.gamma, name=method), sim,
+                                      validation, done, consumed)  # fmt: skip
+            if done // cfg.checkpoint_every > before // cfg.checkpoint_every or done >= end:
+                save()
         bar.close()
-    history["transitions_consumed"] = consumed
     value.eval()
-    return value, history
+    return TrainingRun(value, history, clock.seconds, consumed)

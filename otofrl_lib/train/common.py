@@ -1,0 +1,274 @@
+"""What every trainer shares: device and arithmetic, optimiser, resume file, validation curve, clock.
+
+A trainer keeps only its algorithm; this module gives each of them
+
+- ``resolve_device(name, section)``, ``autocast``, ``make_optimizer``, ``to_tensors``;
+- ``seeded(seed, device)``: torch's global generators (CPU, and CUDA's on a CUDA device)
+  seeded for the run and restored after it, so a run leaves the caller's draws alone;
+- ``Checkpointer``: one run's resume file, written atomically (temporary file, then rename),
+  holding the run's ``identity`` (its config but the fields that only say how long, how often
+  or with what arithmetic it runs) and every random state (numpy, torch CPU, torch CUDA); a
+  file of another identity is refused, naming every key that differs;
+- ``validation_curve`` and ``record_validation``: the learning curve, one set of keys for every method;
+- ``TrainClock``: the wall seconds of a training loop, summed over every resumed part;
+- ``compact_episodes`` and ``expand_episodes``: a replay memory's episodes kept in a checkpoint as
+  what rebuilds them (scenario seed and actions), so resume files are small enough for git.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch_optimizer
+
+from otofrl_lib.config import EvalConfig, SimConfig
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.policies.base import Policy
+from otofrl_lib.rollout import replay_actions
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is unreadable or belongs to another configuration."""
+
+
+def resolve_device(name: str, section: str) -> torch.device:
+    """``section``.device ('auto', 'cpu' or 'cuda') as a torch device; 'auto' takes CUDA when present."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"{section}.device = 'cuda' but no CUDA device is available")
+    if name not in ("cpu", "cuda"):
+        raise ValueError(f"{section}.device = {name!r}: allowed 'auto', 'cpu', 'cuda'")
+    return torch.device(name)
+
+
+def autocast(device: torch.device, precision: str):
+    """The forward passes of an update under ``precision``: 'bf16' runs matrix products in bfloat16, 'fp32'
+    changes nothing. Weights, gradients and optimiser states stay fp32, and so do the losses: a bf16
+    prediction meets an fp32 target, and type promotion makes the error fp32."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
+def make_optimizer(parameters, learning_rate: float, weight_decay: float, warmup_updates: int):
+    """LAMB with a linear warm-up over ``warmup_updates`` (0: constant step size)."""
+    opt = torch_optimizer.Lamb(parameters, lr=learning_rate, weight_decay=weight_decay)
+    warmup = max(warmup_updates, 1)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: min(1.0, (step + 1) / warmup))
+    return opt, sched
+
+
+def to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
+
+
+@contextmanager
+def seeded(seed: int, device: torch.device):
+    """torch's global generators seeded with ``seed`` inside the block and restored on exit: the CPU one,
+    and on a CUDA device CUDA's too (initialisation and dropout draw from them)."""
+    cuda = [device.index or 0] if device.type == "cuda" else []
+    with torch.random.fork_rng(devices=cuda):
+        torch.manual_seed(seed)
+        yield
+
+
+def random_state(rng: np.random.Generator) -> dict:
+    """Every generator a run draws from: ``rng``, torch's CPU generator, and CUDA's once CUDA is in use."""
+    state = {"numpy": rng.bit_generator.state, "torch_cpu": torch.get_rng_state()}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["torch_cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_random_state(rng: np.random.Generator, state: dict) -> None:
+    rng.bit_generator.state = state["numpy"]
+    torch.set_rng_state(state["torch_cpu"])
+    if "torch_cuda" in state:
+        if not torch.cuda.is_available():
+            raise CheckpointError("the checkpoint holds CUDA generator states but no CUDA device is available: "
+                                  "resume it on a CUDA machine, or set the section's device to 'cuda' there")  # fmt: skip
+        torch.cuda.set_rng_state_all(state["torch_cuda"])
+
+
+def save_atomic(path: Path, state: dict) -> None:
+    """torch.save through a temporary file and a rename: a crash never leaves half a checkpoint."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# Fields that say how long, how often or with what arithmetic a run goes, not what it trains.
+NOT_IDENTITY = ("updates", "transitions", "total_steps", "rl_episodes", "eval_every", "eval_episodes",
+                "checkpoint_every", "device", "precision")  # fmt: skip
+
+
+def resume_identity(cfg, **context) -> dict:
+    """What must match for a checkpoint to be resumed: the config but ``NOT_IDENTITY``, and the
+    ``context`` it was trained in (data size, simulator fields, starting weights...)."""
+    ident = dataclasses.asdict(cfg)
+    for key in NOT_IDENTITY:
+        ident.pop(key, None)
+    return ident | context
+
+
+def read_checkpoint(path: Path, wanted: dict, device: torch.device, kind: str, ignore: tuple[str, ...] = ()) -> dict:
+    """A checkpoint whose stored ``identity`` equals ``wanted`` but the keys ``ignore``, or a CheckpointError
+    naming the path and every key that differs."""
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+        stored = {k: v for k, v in state["identity"].items() if k not in ignore}
+        wanted = {k: v for k, v in wanted.items() if k not in ignore}
+    except Exception as err:  # torch raises many kinds for a truncated or foreign file
+        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({type(err).__name__}: {err})") from err
+    if stored != wanted:
+        diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
+        details = ", ".join(f"{k}: checkpoint {stored.get(k)!r} vs config {wanted.get(k)!r}" for k in diff)
+        raise CheckpointError(f"{path} was written by another configuration ({details}); "
+                              "delete it or restore that configuration")  # fmt: skip
+    return state
+
+
+class Checkpointer:
+    """One run's resume file at ``path`` (None: the run neither saves nor resumes).
+
+    ``save`` writes the trainer's state with the run's identity and every random state;
+    ``load`` returns that state (None when there is no file yet) after restoring the random
+    states, or refuses a file of another identity. Files written before this class kept the
+    numpy and torch CPU states at the top level (``numpy_rng``, ``torch_rng``); they load alike.
+    """
+
+    def __init__(self, path: str | Path | None, identity: dict, kind: str, device: torch.device | None = None):
+        self.path = None if path is None else Path(path)
+        self.identity, self.kind = identity, kind
+        self.device = device or torch.device("cpu")
+
+    def exists(self) -> bool:
+        return self.path is not None and self.path.exists()
+
+    def read(self) -> dict:
+        """The stored state, random states untouched (loading a finished run's models)."""
+        return read_checkpoint(self.path, self.identity, self.device, self.kind)
+
+    def load(self, rng: np.random.Generator) -> dict | None:
+        if not self.exists():
+            return None
+        state = self.read()
+        restore_random_state(rng, state.get("random") or {"numpy": state["numpy_rng"], "torch_cpu": state["torch_rng"]})
+        return state
+
+    def save(self, rng: np.random.Generator, **state) -> None:
+        if self.path is not None:
+            save_atomic(self.path, state | {"identity": self.identity, "random": random_state(rng)})
+
+
+@dataclasses.dataclass
+class TrainingRun:
+    """What a baseline's trainer returns."""
+
+    model: object  # the trained networks' owner: a value network, DS-RNN, the CQL learner
+    history: dict  # the curves; the learning curve under "validation" (``validation_curve``)
+    seconds: float | None  # wall time of the training loop over every resumed part
+    transitions: int  # environment transitions consumed (U of eq. 17)
+
+
+class TrainClock:
+    """Wall seconds of a training loop, summed over every resumed part (the checkpoint keeps ``seconds``).
+
+    ``seconds`` None: a part of the run was not timed (a checkpoint written before this clock), and
+    the total stays unknown rather than counting only the parts that were."""
+
+    def __init__(self, seconds: float | None = 0.0):
+        self.seconds = None if seconds is None else float(seconds)
+
+    @contextmanager
+    def running(self):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            if self.seconds is not None:
+                self.seconds += time.perf_counter() - start
+
+
+# The summary values a learning-curve point records, named as in every metrics JSON.
+CURVE_METRICS = ("success_rate", "collision_rate", "reward")
+
+
+CURVE_KEYS = ("step", "transitions", *CURVE_METRICS)
+# The curve's keys in histories written before ``validation_curve`` (the offline and online stages'
+# tracked checkpoints): offline pre-training recorded neither transitions nor collisions.
+_LEGACY_CURVE_KEYS = {"step": ("val_update", "val_iteration"), "transitions": ("val_transitions",),
+                      "success_rate": ("val_success", "val_success_rate"), "collision_rate": ("val_collision_rate",),
+                      "reward": ("val_reward",)}  # fmt: skip
+
+
+def validation_curve(unit: str) -> dict[str, list]:
+    """An empty learning curve, the same keys for every method (a run's ``history["validation"]``).
+
+    ``step`` counts in the trainer's own ``unit`` ('update', 'iteration' or 'RL episode'),
+    ``transitions`` the environment transitions consumed by then (an offline method's: its
+    dataset), and ``success_rate``, ``collision_rate``, ``reward`` are the validation summary's."""
+    return {"unit": unit} | {key: [] for key in CURVE_KEYS}
+
+
+def record_validation(curve: dict, policy: Policy, sim: SimConfig, validation: EvalConfig, step: int,
+                      transitions: int) -> dict:  # fmt: skip
+    """Evaluate ``policy`` on the validation scenarios, append the point to ``curve``, return the summary."""
+    summary = evaluate(policy, sim, validation, progress=False).summary
+    for key, value in zip(CURVE_KEYS, (step, transitions, *(summary[k] for k in CURVE_METRICS))):
+        curve[key].append(value)
+    return summary
+
+
+def with_validation_curve(history: dict, unit: str) -> dict:
+    """``history`` as stored in a checkpoint, its curve under ``validation``: a legacy history's flat
+    ``val_*`` lists are moved there, None for what it did not record."""
+    if "validation" in history:
+        return history
+    rest = {k: v for k, v in history.items() if not k.startswith("val_")}
+    steps = next(history[k] for k in _LEGACY_CURVE_KEYS["step"] if k in history)
+    curve = {"unit": unit}
+    for key, legacy in _LEGACY_CURVE_KEYS.items():
+        curve[key] = next((list(history[k]) for k in legacy if k in history), [None] * len(steps))
+    return rest | {"validation": curve}
+
+
+def episode_digest(episode: dict) -> str:
+    """sha256 over what an update reads of an episode: observations, actions, rewards, end flags."""
+    digest = hashlib.sha256()
+    for key in ("observations", "actions", "rewards", "terminations", "truncations"):
+        digest.update(np.ascontiguousarray(episode[key]).tobytes())
+    return digest.hexdigest()
+
+
+def compact_episodes(episodes: list[dict]) -> dict[str, list]:
+    """Recorded episodes as what rebuilds them: each one's scenario seed and actions, and a digest that
+    proves the rebuild. About 1 MB for 10^5 transitions instead of ~30 MB."""
+    return {"seeds": [int(ep["seed"]) for ep in episodes], "actions": [ep["actions"] for ep in episodes],
+            "digests": [episode_digest(ep) for ep in episodes]}  # fmt: skip
+
+
+def expand_episodes(compact: dict[str, list], sim: SimConfig, path: Path) -> list[dict]:
+    """The inverse of ``compact_episodes``: the episodes replayed in the simulator, checked by digest."""
+    seeds, digests = compact["seeds"], compact["digests"]
+    episodes = replay_actions(seeds, compact["actions"], sim)
+    differ = [seed for seed, ep, digest in zip(seeds, episodes, digests) if episode_digest(ep) != digest]
+    if differ:
+        raise CheckpointError(f"{path}: the replay memory cannot be rebuilt: {len(differ)} of {len(seeds)} episodes "
+                              f"(scenario seeds {differ[:3]}) play differently than when the checkpoint was written, "
+                              "so the simulator or the sim config changed; delete the checkpoint to start the run over")  # fmt: skip
+    return episodes

@@ -1,0 +1,52 @@
+"""The method registry: every method by name, rebuilt from its tracked checkpoint, plays as it was tested."""
+
+import json
+
+import numpy as np
+import pytest
+
+from otofrl_lib import methods
+from otofrl_lib.config import eval_config, load_params, sim_config
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.paths import repo_root
+from otofrl_lib.train.common import CheckpointError
+
+ROOT = repo_root()
+PARAMS = load_params(ROOT / "params.yaml")
+SCENARIOS = 4  # the first test scenarios, replayed against the tracked per-episode results
+
+
+def test_the_registry_holds_the_papers_methods_in_its_order_then_ours():
+    assert list(methods.METHODS)[:8] == ["ORCA", "LSTM-RL", "SARL", "DS-RNN", "CQL", "DT", "ODT", "OTOFRL"]
+    assert methods.BASELINES == ("LSTM-RL", "SARL", "DS-RNN", "CQL")
+    assert methods.method("OTOFRL (fixed RTG)").checkpoint == "data/checkpoints/online/otofrl_fixed_rtg.resume.pt"
+
+
+def test_an_unknown_name_is_refused_with_the_known_ones():
+    with pytest.raises(ValueError, match="unknown method 'DQN'; known: ORCA, LSTM-RL, SARL"):
+        methods.load_policy("DQN")
+    with pytest.raises(ValueError, match="trained by the 'online' stage"):
+        methods.train_baseline("OTOFRL", PARAMS, ROOT)
+
+
+@pytest.mark.parametrize("name", list(methods.METHODS))
+def test_a_tracked_checkpoint_replays_its_tracked_test_results(name):
+    entry = methods.method(name)
+    if entry.checkpoint is not None and not (ROOT / entry.checkpoint).is_file():
+        pytest.skip(f"{entry.checkpoint} is not tracked yet: `dvc repro {entry.stage}` writes it")
+    tracked = json.loads((ROOT / entry.metrics).read_text())
+    policy = methods.load_policy(name)
+    assert policy.name == tracked["method"] == name
+    result = evaluate(policy, sim_config(PARAMS["sim"]), eval_config(n_episodes=SCENARIOS, batch_size=SCENARIOS),
+                      progress=False)  # fmt: skip
+    assert result.scenario_seeds.tolist() == tracked["scenario_seeds"][:SCENARIOS]
+    for key, values in result.per_episode.items():
+        np.testing.assert_array_equal(values, tracked["per_episode"][key][:SCENARIOS], err_msg=key)
+
+
+def test_a_checkpoint_of_other_settings_is_refused():
+    other = {**PARAMS, "offline": {**PARAMS["offline"], "hidden": 64}}
+    with pytest.raises(CheckpointError, match="hidden: checkpoint 128 vs config 64"):
+        methods.load_policy("DT", params=other)
+    with pytest.raises(FileNotFoundError, match="run `dvc repro sarl` first"):
+        methods.load_policy("SARL", ROOT / "data" / "no-such.pt")

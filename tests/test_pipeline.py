@@ -1,0 +1,76 @@
+"""DVC tells the truth: every library module a stage's notebook imports, directly or through the
+library, is among that stage's dependencies, so changing it makes `dvc status` name the stage."""
+
+import ast
+import json
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+
+
+def imported_modules(source: str, package: str = "") -> set[str]:
+    """The otofrl_lib modules ``source`` imports (``package``: the importing module's, for relative imports)."""
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + [base]).strip(".")
+            found.add(base)
+            found |= {f"{base}.{alias.name}" for alias in node.names}  # `from pkg import module`
+    return {name for name in found if name.split(".")[0] == "otofrl_lib" and module_file(name)}
+
+
+def module_file(name: str) -> Path | None:
+    path = ROOT / Path(*name.split("."))
+    for candidate in (path.with_suffix(".py"), path / "__init__.py"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def closure(modules: set[str]) -> set[Path]:
+    """Every library file ``modules`` import, transitively (packages' ``__init__`` included)."""
+    files, todo = set(), list(modules)
+    while todo:
+        name = todo.pop()
+        path = module_file(name)
+        if path in files:
+            continue
+        files.add(path)
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        todo += imported_modules(path.read_text(), package)
+        if "." in name:
+            todo.append(name.rpartition(".")[0])  # importing a.b runs a/__init__.py
+    return files
+
+
+def notebook_imports(path: Path) -> set[str]:
+    cells = json.loads(path.read_text())["cells"]
+    return set().union(*(imported_modules("".join(c["source"])) for c in cells if c["cell_type"] == "code"))
+
+
+NOTEBOOK_STAGES = {name: stage for name, stage in STAGES.items() if re.search(r"notebooks/\S+\.ipynb", stage["cmd"])}
+
+
+@pytest.mark.parametrize("name", list(NOTEBOOK_STAGES))
+def test_each_stage_depends_on_every_library_file_its_notebook_runs(name):
+    stage = NOTEBOOK_STAGES[name]
+    notebook = ROOT / re.search(r"notebooks/\S+\.ipynb", stage["cmd"]).group(0)
+    deps = [ROOT / dep for dep in stage["deps"]]
+    missing = sorted(str(f.relative_to(ROOT)) for f in closure(notebook_imports(notebook))
+                     if not any(f == dep or dep in f.parents for dep in deps))  # fmt: skip
+    assert not missing, f"stage {name!r} of dvc.yaml runs {notebook.name}, which imports {missing}: add them to its deps"
+
+
+def test_the_import_walk_finds_what_a_notebook_reaches_through_the_library():
+    reached = {str(f.relative_to(ROOT)) for f in closure({"otofrl_lib.methods"})}
+    assert {"otofrl_lib/train/ppo.py", "otofrl_lib/data/dataset.py", "otofrl_lib/sim/crowd.py",
+            "otofrl_lib/config.py", "otofrl_lib/replay.py"} <= reached  # fmt: skip
