@@ -47,7 +47,7 @@ def test_reference_env_follows_the_batched_simulator():
     cfg = config.sim_config()
     seeds = scenarios.scenario_seed("train", np.arange(2))
     ref = bench._ReferenceEnv(cfg, crowd.reset(seeds, cfg), 1, 2)
-    state, policy = crowd.reset(seeds[1:], cfg), OrcaPolicy()
+    state, policy = crowd.reset(seeds[1:], cfg), OrcaPolicy.from_sim(cfg, safety_space=0.02)
     for _ in range(5):
         state, out = crowd.step(state, policy.act(crowd.observation(state, cfg)), cfg)
         reward = ref.step()

@@ -46,7 +46,7 @@ def test_every_recorded_action_is_the_orca_policy_on_the_recorded_observation():
     episodes = dataset.collect(SIM, SMALL, progress=False)
     observations = np.concatenate([ep["observations"][:-1] for ep in episodes])
     actions = np.concatenate([ep["actions"] for ep in episodes])
-    np.testing.assert_array_equal(OrcaPolicy(safety_space=SMALL.safety_space).act(observations), actions)
+    np.testing.assert_array_equal(OrcaPolicy.from_sim(SIM, safety_space=SMALL.safety_space).act(observations), actions)
 
 
 def test_different_first_scenario_gives_different_episodes():

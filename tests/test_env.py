@@ -101,7 +101,7 @@ def test_vector_env_equals_single_envs(kind):
     assert venv.num_envs == N_VEC
     singles = [env.CircleCrossingEnv() for _ in range(N_VEC)]
     rng = np.random.default_rng(6)
-    policy = OrcaPolicy()
+    policy = OrcaPolicy.from_sim(config.sim_config(), safety_space=0.02)
     obs, info = venv.reset(seed=SEED)
     for b, s in enumerate(singles):
         o, i = s.reset(seed=SEED + b)
@@ -227,7 +227,7 @@ def test_orca_policy_matches_rvo2_in_world_frame():
     rng = np.random.default_rng(8)
     b = 10
     state = crowd.reset(scenarios.scenario_seed("val", np.arange(b)), cfg)
-    policy = OrcaPolicy()
+    policy = OrcaPolicy.from_sim(cfg, safety_space=0.02)
     diffs, n_checked, near, deviates = [], 0, 0, 0
     for t in range(25):
         obs = crowd.observation(state, cfg)

@@ -29,11 +29,17 @@ def test_an_unknown_name_is_refused_with_the_known_ones():
         methods.train_baseline("OTOFRL", PARAMS, ROOT)
 
 
+# Exact: what each episode came to. Continuous metrics agree to float rounding: a batched matrix product's
+# last bits depend on the batch size (the stage played 500 scenarios at once, this test plays 4), and the
+# RTGP's return tokens carry that difference into the actions (~1e-7 m/s).
+DISCRETE = ("event", "length", "time", "discomfort_steps")
+
+
 @pytest.mark.parametrize("name", list(methods.METHODS))
 def test_a_tracked_checkpoint_replays_its_tracked_test_results(name):
     entry = methods.method(name)
-    if entry.checkpoint is not None and not (ROOT / entry.checkpoint).is_file():
-        pytest.skip(f"{entry.checkpoint} is not tracked yet: `dvc repro {entry.stage}` writes it")
+    if not (ROOT / entry.metrics).is_file():
+        pytest.skip(f"{entry.metrics} is not tracked yet: `dvc repro {entry.stage}` writes it")
     tracked = json.loads((ROOT / entry.metrics).read_text())
     policy = methods.load_policy(name)
     assert policy.name == tracked["method"] == name
@@ -41,7 +47,11 @@ def test_a_tracked_checkpoint_replays_its_tracked_test_results(name):
                       progress=False)  # fmt: skip
     assert result.scenario_seeds.tolist() == tracked["scenario_seeds"][:SCENARIOS]
     for key, values in result.per_episode.items():
-        np.testing.assert_array_equal(values, tracked["per_episode"][key][:SCENARIOS], err_msg=key)
+        expected = tracked["per_episode"][key][:SCENARIOS]
+        if key in DISCRETE:
+            np.testing.assert_array_equal(values, expected, err_msg=key)
+        else:
+            np.testing.assert_allclose(values, expected, rtol=0, atol=1e-5, err_msg=key)
 
 
 def test_a_checkpoint_of_other_settings_is_refused():
