@@ -37,7 +37,6 @@ from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, reco
                                      resume_identity, seeded, to_tensors, validation_curve)
 
 KEYS = ("states", "actions", "rewards", "next_states", "terminated")
-CHECKPOINT = "cql.pt"
 
 
 def transitions(episodes: list[dict]) -> dict[str, np.ndarray]:
