@@ -11,6 +11,7 @@ stages:
       - notebooks/01_dataset.ipynb
       - otofrl_lib/__init__.py
       - otofrl_lib/config.py
+      - otofrl_lib/diagnostics.py
       - otofrl_lib/paths.py
       - otofrl_lib/rollout.py
       - otofrl_lib/sim
@@ -306,4 +307,77 @@ stages:
           cache: false
     plots:
       - figures/baseline_curves_ds_rnn.png:
+          cache: false
+  results:
+    # Table II whole, the pipeline table and the trajectory figures, from the tracked metrics, training
+    # records and checkpoints: nothing is trained. The README's copies of the two tables (between their
+    # markers) are rewritten here; the README is not an output, since git, not DVC, keeps it:
+    # tests/test_results.py fails if a copy differs from its figures/ file, or if figures/pipeline.md is not
+    # what dvc.yaml (read for the table, not a dependency) and the records give.
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/05_results.ipynb data/executed/05_results.ipynb
+      -f params.yaml -p output_root . -p readme README.md
+    deps:
+      - notebooks/05_results.ipynb
+      - data/metrics/orca.json
+      - data/metrics/lstm_rl.json
+      - data/metrics/sarl.json
+      - data/metrics/ds_rnn.json
+      - data/metrics/cql.json
+      - data/metrics/dt.json
+      - data/metrics/odt.json
+      - data/metrics/otofrl.json
+      - data/metrics/dt_rtgp.json
+      - data/metrics/otofrl_fixed_rtg.json
+      - data/metrics/otofrl_uniform_sampling.json
+      - data/metrics/otofrl_single_timescale.json
+      - data/metrics/dataset.json
+      - data/metrics/offline_training.json
+      - data/metrics/online_training.json
+      - data/metrics/lstm_rl_training.json
+      - data/metrics/sarl_training.json
+      - data/metrics/ds_rnn_training.json
+      - data/metrics/cql_training.json
+      - data/checkpoints/offline
+      - data/checkpoints/online
+      - data/checkpoints/baselines/lstm_rl.pt
+      - data/checkpoints/baselines/sarl.pt
+      - data/checkpoints/baselines/ds_rnn.pt
+      - data/checkpoints/baselines/cql.pt
+      - otofrl_lib/__init__.py
+      - otofrl_lib/config.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/methods.py
+      - otofrl_lib/paths.py
+      - otofrl_lib/pipeline.py
+      - otofrl_lib/replay.py
+      - otofrl_lib/results.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/data
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - dataset
+      - offline
+      - online
+      - ablations
+      - cql
+      - value_rl
+      - ppo
+      - evaluation
+      - results
+    outs:
+      - data/executed/05_results.ipynb:
+          cache: false
+      - figures/table2.md:
+          cache: false
+      - figures/table2.csv:
+          cache: false
+      - figures/pipeline.md:
+          cache: false
+      - figures/trajectories:
           cache: false

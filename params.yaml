@@ -168,3 +168,10 @@ ablations:
   OTOFRL (single timescale):
     rtgp_updates_per_iteration: 50
     rtgp_learning_rate: 0.0001
+
+results:
+  confidence: 0.95
+  bootstrap_resamples: 10000
+  bootstrap_seed: 0
+  failure_gallery: 6
+  gif_fps: 8

@@ -91,20 +91,24 @@ def load_params(path: str | Path) -> dict:
     return data
 
 
-def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    """Write JSON through a temporary file and a rename, so a reader never sees half a file."""
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` through a temporary file and a rename, so a reader never sees half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=2, sort_keys=True, default=_jsonable)
-            fh.write("\n")
+            fh.write(text)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> Path:
+    """JSON (sorted keys, indented) written as ``write_text_atomic`` does."""
+    return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n")
 
 
 def _jsonable(obj):
@@ -384,3 +388,18 @@ class PPOConfig:
 
 def ppo_config(values: dict | None = None, **overrides) -> PPOConfig:
     return from_dict(PPOConfig, {**(values or {}), **overrides}, "ppo")
+
+
+@dataclass(frozen=True)
+class ResultsConfig:
+    """Table II whole with its confidence intervals, and notebook 05's trajectory figures."""
+
+    confidence: float = _field(0.95, "level of every confidence interval of Table II", lambda v: 0 < v < 1, "in (0, 1)")
+    bootstrap_resamples: int = positive("bootstrap resamples of the episodes (time and reward intervals)", 10000)
+    bootstrap_seed: int = non_negative("seed of the bootstrap; each method's draws also depend on its name", 0)
+    failure_gallery: int = positive("OTOFRL's test collisions drawn with the distance to the nearest human", 6)
+    gif_fps: int = positive("frames per second of the GIFs (one frame per 0.25 s step: 4 is real time)", 8)
+
+
+def results_config(values: dict | None = None, **overrides) -> ResultsConfig:
+    return from_dict(ResultsConfig, {**(values or {}), **overrides}, "results")

@@ -37,3 +37,13 @@ def avoidance_gain(episodes: list[dict], reference: OrcaPolicy, threshold: float
         raise ValueError(f"no step where ORCA deviates by more than {threshold} m/s: the gain is undefined")
     gain = float((policy_dev[steps] * orca_dev[steps]).sum() / (orca_dev[steps] ** 2).sum())
     return {"gain": gain, "steps": int(steps.sum()), "threshold": threshold}
+
+
+def recorded_action_error(episodes: list[dict], policy: OrcaPolicy) -> dict[str, float]:
+    """``policy`` run again on the recorded observations of ``episodes``: the largest difference from the
+    recorded actions. Zero says the dataset's actions are a function of the observation alone, so
+    a state comes with one action whatever the episode's return (nothing for a return token to select)."""
+    obs = np.concatenate([e["observations"][: len(e["actions"])] for e in episodes])  # [T, N, 13]
+    actions = np.concatenate([e["actions"] for e in episodes])  # [T, 2]
+    difference = np.abs(policy.act(obs).astype(np.float64) - actions.astype(np.float64))
+    return {"episodes": len(episodes), "steps": len(obs), "max_abs_difference": float(difference.max())}

@@ -19,6 +19,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
+from otofrl_lib.config import SimConfig
+from otofrl_lib.sim.crowd import COLLISION
+
 ROBOT_COLOR = "gold"
 ROBOT_EDGE = "darkgoldenrod"
 
@@ -65,6 +68,15 @@ def _validate(robot_positions, robot_goal, robot_radius, human_positions,
     return rp, rg, float(robot_radius), hp, hg, hr, float(dt), col
 
 
+def episode_arrays(episode: dict, cfg: SimConfig) -> dict:
+    """The keyword arguments of ``plot_trajectory`` and ``animate_episode`` for an episode of ``rollout``."""
+    info = episode["infos"]
+    return dict(robot_positions=info["robot_position"], robot_goal=info["robot_goal"][0],
+                robot_radius=cfg.robot_radius, human_positions=info["human_positions"],
+                human_goals=info["human_goals"], human_radius=cfg.human_radius, dt=cfg.time_step,
+                collisions=info["event"][1:] == COLLISION)  # fmt: skip
+
+
 def _human_colors(n):
     cmap = matplotlib.colormaps["tab10"]
     return [cmap(i % cmap.N) for i in range(n)]
@@ -84,12 +96,13 @@ def _set_limits(ax, rp, rg, rr, hp, hg, hr):
 
 def plot_trajectory(ax=None, *, robot_positions, robot_goal, robot_radius,
                     human_positions, human_goals, human_radius, dt,
-                    collisions=None, title=None, time_marks_every=1.0):
+                    collisions=None, title=None, time_marks_every=1.0, legend=True):
     """Draw a CrowdNav-style trajectory plot of one episode and return the Axes.
 
     Paths are lines; discs with the elapsed time written inside are drawn every
     ``time_marks_every`` seconds (and at the final step). With ``ax=None`` a new
     pyplot figure is created so notebooks display it; close it when scripting.
+    ``legend=False`` leaves the legend out (panels of one figure share one).
     """
     rp, rg, rr, hp, hg, hr, dt, col = _validate(
         robot_positions, robot_goal, robot_radius, human_positions,
@@ -135,14 +148,45 @@ def plot_trajectory(ax=None, *, robot_positions, robot_goal, robot_radius,
         heading = f"{heading} (collision)" if heading else "collision"
     if heading:
         ax.set_title(heading)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    if legend:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     return ax
+
+
+def comparison_figure(panels: dict[str, dict], columns: int = 4, panel_size: float = 3.6):
+    """One ``plot_trajectory`` panel per title -> keyword arguments (the same scenario played by several
+    methods), on common axes so the paths compare at a glance; returns the pyplot figure."""
+    if not panels:
+        raise ValueError("comparison_figure needs at least one panel")
+    rows = -(-len(panels) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(panel_size * columns, panel_size * rows), squeeze=False)
+    for ax, (title, arrays) in zip(axes.flat, panels.items()):
+        plot_trajectory(ax, **arrays, title=title, legend=False)
+        ax.title.set_fontsize("small")
+    used = axes.flat[: len(panels)]
+    low = np.min([[ax.get_xlim()[0], ax.get_ylim()[0]] for ax in used], axis=0)
+    high = np.max([[ax.get_xlim()[1], ax.get_ylim()[1]] for ax in used], axis=0)
+    for ax in used:
+        ax.set_xlim(low[0], high[0])
+        ax.set_ylim(low[1], high[1])
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    handles = [Line2D([], [], color=ROBOT_EDGE, lw=2, label="robot"),
+               Line2D([], [], marker="*", ls="", color="red", ms=10, label="robot goal"),
+               Line2D([], [], marker="X", ls="", color="red", ms=8, label="collision"),
+               Line2D([], [], marker="x", ls="", color="gray", label="human goal")]  # fmt: skip
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small")
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
 
 
 def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
                     human_positions, human_goals, human_radius, dt,
-                    collisions=None, title=None, fps=8, dpi=80):
+                    collisions=None, title=None, fps=8, dpi=80, human_weights=None):
     """Write a GIF (one frame per state) of the episode to ``path`` atomically.
+
+    ``human_weights`` [T+1, N] (e.g. SARL's attention over the humans at each state) are written
+    beside each human, as CrowdNav draws them.
 
     Returns the resolved output path. Parent directories are created; on any
     error no file is left at ``path`` and the temporary file is removed.
@@ -150,6 +194,11 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
     rp, rg, rr, hp, hg, hr, dt, col = _validate(
         robot_positions, robot_goal, robot_radius, human_positions,
         human_goals, human_radius, dt, collisions)
+    weights = None
+    if human_weights is not None:
+        weights = np.asarray(human_weights, dtype=float)
+        if weights.shape != hp.shape[:2]:
+            raise ValueError(f"human_weights must have shape [T+1, N]={list(hp.shape[:2])}, got {list(weights.shape)}")
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     collided = col is not None and bool(col.any())
@@ -173,6 +222,7 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
         human_discs.append(ax.add_patch(Circle(hp[0, i], hr[i], facecolor=c,
                                                alpha=0.6, zorder=2)))
         goal_marks.append(ax.plot([], [], "x", color=c, ms=7, mew=2, zorder=4)[0])
+    labels = [ax.text(0, 0, "", fontsize=8, zorder=5) for _ in colors] if weights is not None else []
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10)
     ax.legend(handles=[Line2D([], [], marker="o", ls="", color=ROBOT_COLOR, label="robot"),
                        Line2D([], [], marker="*", ls="", color="red", label="goal")],
@@ -185,6 +235,9 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
             trails[i].set_data(hp[:k + 1, i, 0], hp[:k + 1, i, 1])
             human_discs[i].center = hp[k, i]
             goal_marks[i].set_data([hg[k, i, 0]], [hg[k, i, 1]])
+        for i, label in enumerate(labels):
+            label.set_position(hp[k, i] + hr[i])
+            label.set_text(f"{weights[k, i]:.2f}")
         hit = collided and k == rp.shape[0] - 1
         robot_disc.set_edgecolor("red" if hit else ROBOT_EDGE)
         robot_disc.set_linewidth(3 if hit else 1)

@@ -1,0 +1,153 @@
+"""Table II whole: intervals, the rows read from metrics files, the README's generated copy, the showcase rule."""
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from otofrl_lib import methods, pipeline, results
+from otofrl_lib.paths import repo_root
+from otofrl_lib.sim.crowd import COLLISION, SUCCESS, TIMEOUT
+
+ROOT = repo_root()
+
+
+def test_wilson_interval_matches_the_textbook_values():
+    # Wilson (1927) / Newcombe (1998) table: 0.5 of 100 -> [0.4038, 0.5962]; 0 of 10 -> [0, 0.2775].
+    half = results.wilson_interval(50, 100, 0.95)
+    assert (round(half.low, 4), round(half.high, 4)) == (0.4038, 0.5962)
+    none = results.wilson_interval(0, 10, 0.95)
+    assert none.low == 0.0 and round(none.high, 4) == 0.2775
+    assert results.wilson_interval(10, 10, 0.95).high == 1.0
+    with pytest.raises(ValueError, match="count = 11 is not within 0 .. n = 10"):
+        results.wilson_interval(11, 10, 0.95)
+
+
+def test_bootstrap_is_seeded_and_covers_the_mean():
+    values = np.random.default_rng(1).normal(3.0, 1.0, size=400)
+    a = results.bootstrap_mean(values, 0.95, 2000, np.random.default_rng(7))
+    b = results.bootstrap_mean(values, 0.95, 2000, np.random.default_rng(7))
+    assert a == b
+    assert a.low < a.value < a.high
+    # The percentile interval of a mean is close to mean +- 1.96 sd / sqrt(n).
+    assert a.high - a.low == pytest.approx(2 * 1.96 * values.std() / math.sqrt(len(values)), rel=0.1)
+    one = results.bootstrap_mean(np.array([2.5]), 0.95, 10, np.random.default_rng(0))
+    assert one.value == 2.5 and math.isnan(one.low)
+    assert math.isnan(results.bootstrap_mean(np.array([]), 0.95, 10, np.random.default_rng(0)).value)
+
+
+def _metrics(name: str, events: list[int], seeds: list[int] | None = None) -> dict:
+    n = len(events)
+    event = np.array(events)
+    time = np.linspace(9.0, 12.0, n)
+    ret = np.where(event == SUCCESS, 0.9, -0.25)
+    return {
+        "method": name,
+        "summary": {"episodes": n, "success_rate": float(np.mean(event == SUCCESS)),
+                    "collision_rate": float(np.mean(event == COLLISION)), "timeout_rate": float(np.mean(event == TIMEOUT)),
+                    "navigation_time": float(time[event == SUCCESS].mean()), "reward": float(ret.mean()),
+                    "efficiency": 0.1},  # fmt: skip
+        "transitions_consumed": 1000,
+        "scenario_seeds": seeds or list(range(n)),
+        "per_episode": {"event": events, "time": time.tolist(), "return": ret.tolist()},
+    }
+
+
+def _write(tmp_path, metrics: dict):
+    path = tmp_path / f"{methods.slug(metrics['method'])}.json"
+    path.write_text(json.dumps(metrics))
+    return path
+
+
+def test_rows_come_in_the_order_given_with_the_paper_below_ours(tmp_path):
+    paths = {name: _write(tmp_path, _metrics(name, [SUCCESS, COLLISION, SUCCESS, TIMEOUT])) for name in ("ORCA", "DT+RTGP")}
+    rows = results.load_rows(paths, confidence=0.95, resamples=100, seed=0)
+    assert [r.method for r in rows] == ["ORCA", "DT+RTGP"]
+    assert rows[0].success.value == 0.5 and rows[0].timeout.value == 0.25 and rows[0].transitions == 1000
+    table = results.markdown(rows, 0.95, 1e5).splitlines()
+    assert table[2].startswith("| ORCA | 50.0 [")
+    assert table[3] == "| *paper* | *61.2* | *38.8* | – | *11.75* | *0.3405* | *–* | – |"
+    assert table[4].startswith("| DT+RTGP |")  # no paper row: the paper has no DT+RTGP
+    csv_lines = results.csv_text(rows).splitlines()
+    assert csv_lines[0].startswith("method,episodes,success,success_low,success_high,")
+    assert csv_lines[1].endswith(",0.612,0.388,11.75,0.3405,")
+
+
+def test_a_row_does_not_move_when_another_method_joins(tmp_path):
+    orca = _write(tmp_path, _metrics("ORCA", [SUCCESS, COLLISION] * 10))
+    dt = _write(tmp_path, _metrics("DT", [SUCCESS] * 15 + [COLLISION] * 5))
+    alone = results.load_rows({"ORCA": orca}, confidence=0.95, resamples=200, seed=3)
+    joined = results.load_rows({"DT": dt, "ORCA": orca}, confidence=0.95, resamples=200, seed=3)
+    assert alone[0] == joined[1]
+
+
+def test_bad_metrics_files_are_refused_by_name(tmp_path):
+    good = _metrics("ORCA", [SUCCESS, COLLISION])
+    with pytest.raises(FileNotFoundError, match="SARL: no metrics at"):
+        results.load_rows({"SARL": tmp_path / "sarl.json"}, confidence=0.95, resamples=10, seed=0)
+    with pytest.raises(ValueError, match="holds the metrics of 'ORCA', expected 'DT'"):
+        results.load_rows({"DT": _write(tmp_path, good)}, confidence=0.95, resamples=10, seed=0)
+    edited = copy.deepcopy(good)
+    edited["summary"]["success_rate"] = 0.9
+    with pytest.raises(ValueError, match="ORCA: summary success_rate = 0.9 but its per-episode results give 0.5"):
+        results.load_rows({"ORCA": _write(tmp_path, edited)}, confidence=0.95, resamples=10, seed=0)
+    other = _write(tmp_path, _metrics("DT", [SUCCESS, SUCCESS], seeds=[5, 6]))
+    with pytest.raises(ValueError, match="DT was tested on other scenarios than ORCA"):
+        results.load_rows({"ORCA": _write(tmp_path, good), "DT": other}, confidence=0.95, resamples=10, seed=0)
+
+
+def test_the_generated_block_is_replaced_and_nothing_else(tmp_path):
+    readme = tmp_path / "README.md"
+    begin, end = results.markers("figures/table2.md")
+    other = "\n".join(results.markers("figures/pipeline.md"))
+    readme.write_text(f"# title\n\n{begin}\nold table\n{end}\n\n{other}\nmore\n")
+    results.insert_generated(readme, "figures/table2.md", "| new |\n")
+    assert readme.read_text() == f"# title\n\n{begin}\n| new |\n{end}\n\n{other}\nmore\n"
+    assert results.generated_block(readme.read_text(), "figures/table2.md") == "| new |\n"
+    readme.write_text("no markers\n")
+    with pytest.raises(ValueError, match="README.md: expected the lines"):
+        results.insert_generated(readme, "figures/table2.md", "| new |\n")
+    assert readme.read_text() == "no markers\n"
+
+
+@pytest.mark.parametrize("name", ["figures/table2.md", "figures/pipeline.md"])
+def test_the_readme_holds_the_generated_tables(name):
+    table = ROOT / name
+    assert table.is_file(), f"{name} is written by `dvc repro results`"
+    assert results.generated_block((ROOT / "README.md").read_text(), name) == table.read_text(), (
+        f"the README's copy of {name} differs from it: run `dvc repro results`, never edit it by hand")
+
+
+def test_the_generated_pipeline_table_is_the_tracked_records():
+    assert (ROOT / "figures" / "pipeline.md").read_text() == pipeline.markdown(ROOT)
+
+
+def test_the_generated_table_is_the_tracked_metrics():
+    """figures/table2.md is what the registry's tracked metrics give under params.yaml (no stale table)."""
+    from otofrl_lib.config import eval_config, load_params, results_config
+
+    params = load_params(ROOT / "params.yaml")
+    cfg = results_config(params["results"])
+    rows = results.load_rows({name: ROOT / m.metrics for name, m in methods.METHODS.items()}, confidence=cfg.confidence,
+                             resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed)  # fmt: skip
+    assert (ROOT / "figures" / "table2.md").read_text() == results.markdown(
+        rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit)
+
+
+def test_showcase_scenarios_follow_their_rules():
+    events = {
+        "ORCA": np.array([SUCCESS, COLLISION, COLLISION, SUCCESS]),
+        "OTOFRL": np.array([COLLISION, COLLISION, SUCCESS, SUCCESS]),
+        "DT": np.array([SUCCESS, SUCCESS, SUCCESS, COLLISION]),
+    }
+    assert results.showcase_scenarios(events) == {
+        "orca_collides_otofrl_succeeds": (2, "ORCA collides, OTOFRL succeeds"),
+        "most_methods_succeed": (0, "2 of 3 methods succeed"),
+        "otofrl_collides": (0, "OTOFRL collides"),
+    }
+    events["OTOFRL"] = np.full(4, SUCCESS)
+    assert "otofrl_collides" not in results.showcase_scenarios(events)  # a rule no scenario meets draws nothing
+    with pytest.raises(ValueError, match=r"needs the outcomes of \['ORCA'\]"):
+        results.showcase_scenarios({"OTOFRL": events["OTOFRL"]})
