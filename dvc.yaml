@@ -381,3 +381,56 @@ stages:
           cache: false
       - figures/trajectories:
           cache: false
+  real_world:
+    # Every method among the recorded pedestrians of Zara-1 (read from ../shared, never copied here), and
+    # the radar map of a ROS 2 bag the stage writes from that replay (generated, not a real robot's log).
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/06_real_world.ipynb data/executed/06_real_world.ipynb
+      -f params.yaml -p output_root . -p methods_played None
+    deps:
+      - notebooks/06_real_world.ipynb
+      - ../shared/data/pedestrians/crowds_zara01.txt
+      - data/checkpoints/offline
+      - data/checkpoints/online
+      - data/checkpoints/baselines/lstm_rl.pt
+      - data/checkpoints/baselines/sarl.pt
+      - data/checkpoints/baselines/ds_rnn.pt
+      - data/checkpoints/baselines/cql.pt
+      - otofrl_lib/__init__.py
+      - otofrl_lib/config.py
+      - otofrl_lib/data
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/methods.py
+      - otofrl_lib/models
+      - otofrl_lib/paths.py
+      - otofrl_lib/policies
+      - otofrl_lib/realworld
+      - otofrl_lib/replay.py
+      - otofrl_lib/results.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/train
+    params:
+      - sim
+      - dataset
+      - offline
+      - online
+      - ablations
+      - cql
+      - value_rl
+      - ppo
+      - results
+      - realworld
+    outs:
+      - data/executed/06_real_world.ipynb:
+          cache: false
+      - data/real_world:
+          cache: false
+      - figures/real_world:
+          cache: false
+    metrics:
+      - data/metrics/real_world.json:
+          cache: false
+      - data/metrics/real_world_log.json:
+          cache: false

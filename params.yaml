@@ -175,3 +175,17 @@ results:
   bootstrap_seed: 0
   failure_gallery: 6
   gif_fps: 8
+
+realworld:
+  trajectories: ../shared/data/pedestrians/crowds_zara01.txt
+  frame_rate: 25.0
+  windows: 100
+  seed: 0
+  crossing: 8.0
+  clearance: 0.5
+  padding_distance: 8.0
+  radar_method: OTOFRL
+  radar_window: 0
+  radar_range: 5.0
+  people_topic: /people_tracker_measurements
+  odometry_topic: /odom

@@ -403,3 +403,26 @@ class ResultsConfig:
 
 def results_config(values: dict | None = None, **overrides) -> ResultsConfig:
     return from_dict(ResultsConfig, {**(values or {}), **overrides}, "results")
+
+
+@dataclass(frozen=True)
+class RealWorldConfig:
+    """Notebook 06: the trained methods among recorded pedestrians, and a robot log's radar map."""
+
+    trajectories: str = plain("ETH/UCY trajectory file, relative to the repository root",
+                              "../shared/data/pedestrians/crowds_zara01.txt")
+    frame_rate: float = positive("frames per second of the file's frame numbers (ETH/UCY: 25)", 25.0)
+    windows: int = positive("episodes: windows of the recording, each sim.max_steps long (issue: >= 100)", 100)
+    seed: int = non_negative("seed of the windows' starts and the robot's crossing directions", 0)
+    crossing: float = positive("robot start to goal, metres, through the window's busiest region", 8.0)
+    clearance: float = non_negative("no pedestrian this close (gap, radii included) to the robot's start", 0.5)
+    padding_distance: float = positive("virtual pedestrians padding the observation: metres behind the robot", 8.0)
+    radar_method: str = plain("the method whose commands the radar map draws", "OTOFRL")
+    radar_window: int = non_negative("the window replayed into the robot log of the radar map", 0)
+    radar_range: float = positive("half-width of the radar map, metres around the robot", 5.0)
+    people_topic: str = plain("the log's people detections topic", "/people_tracker_measurements")
+    odometry_topic: str = plain("the log's odometry topic", "/odom")
+
+
+def realworld_config(values: dict | None = None, **overrides) -> RealWorldConfig:
+    return from_dict(RealWorldConfig, {**(values or {}), **overrides}, "realworld")

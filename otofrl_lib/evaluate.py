@@ -21,7 +21,7 @@ from otofrl_lib.config import EvalConfig, SimConfig, write_json_atomic
 from otofrl_lib.data import stats
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.rollout import rollout
-from otofrl_lib.sim import scenarios
+from otofrl_lib.sim import crowd, scenarios
 
 METHODS = ("ORCA", "LSTM-RL", "SARL", "DS-RNN", "CQL", "DT", "ODT", "OTOFRL")
 
@@ -77,15 +77,33 @@ def evaluate(
 ) -> Evaluation:
     """Roll ``policy`` out on the n scenarios of ``ev.split`` and measure everything."""
     seeds = scenarios.scenario_seed(ev.split, np.arange(ev.n_episodes))
-    episodes = rollout(policy, seeds, sim, batch_size=ev.batch_size, progress=progress)
+    return measure(policy, seeds, sim, batch_size=ev.batch_size, efficiency_unit=ev.efficiency_unit,
+                   transitions_consumed=transitions_consumed, keep_episodes=keep_episodes, progress=progress)  # fmt: skip
+
+
+def measure(
+    policy: Policy,
+    scenario_seeds: np.ndarray,
+    sim: SimConfig,
+    *,
+    batch_size: int,
+    efficiency_unit: float,
+    transitions_consumed: int | None = None,
+    keep_episodes: bool = False,
+    progress: bool = True,
+    world=crowd,
+) -> Evaluation:
+    """Every Table II metric of ``policy`` on the episodes ``scenario_seeds`` [E] of ``world`` (the
+    simulated crowd, or a replay of recorded pedestrians whose seeds are its windows)."""
+    episodes = rollout(policy, scenario_seeds, sim, batch_size=batch_size, progress=progress, world=world)
     per_episode = stats.episode_metrics(episodes, sim)
     summary = stats.summarize(per_episode)
     summary["efficiency"] = (
-        sampling_efficiency(summary["reward"], transitions_consumed, ev.efficiency_unit)
+        sampling_efficiency(summary["reward"], transitions_consumed, efficiency_unit)
         if transitions_consumed is not None
         else None
     )
-    return Evaluation(policy.name, summary, per_episode, seeds, transitions_consumed,
+    return Evaluation(policy.name, summary, per_episode, np.asarray(scenario_seeds), transitions_consumed,
                       episodes if keep_episodes else [])  # fmt: skip
 
 

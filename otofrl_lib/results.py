@@ -168,8 +168,10 @@ def _paper(value: float | None, kind: str) -> str:
     return f"{100 * value:.1f}" if kind == "pct" else f"{value:.{kind}f}"
 
 
-def markdown(rows: list[Row], confidence: float, efficiency_unit: float) -> str:
-    """Table II as Markdown: each cell ours with its interval, the paper's value on the line below."""
+def markdown(rows: list[Row], confidence: float, efficiency_unit: float, paper: dict = PAPER_TABLE2,
+             episodes_are: str = "test scenarios") -> str:  # fmt: skip
+    """Table II as Markdown: each cell ours with its interval, ``paper``'s value (its Table II unless told
+    otherwise: pass {} where the paper has no such table) on the line below."""
     level = f"{100 * confidence:g} %"
     header = ["Method", f"Success % [{level} CI]", "Collision %", "Timeout %", "Time (s)", "Reward", "η", "U"]
     lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
@@ -178,14 +180,15 @@ def markdown(rows: list[Row], confidence: float, efficiency_unit: float) -> str:
         u = "–" if r.transitions is None else f"{r.transitions:,}"
         lines.append(f"| {r.method} | {_pct(r.success)} | {_pct(r.collision)} | {_pct(r.timeout)} | "
                      f"{_num(r.time, 2)} | {_num(r.reward, 4)} | {eta} | {u} |")  # fmt: skip
-        if r.method in PAPER_TABLE2:
-            s, c, t, rew, eff = PAPER_TABLE2[r.method]
+        if r.method in paper:
+            s, c, t, rew, eff = paper[r.method]
             lines.append(f"| *paper* | *{_paper(s, 'pct')}* | *{_paper(c, 'pct')}* | – | *{_paper(t, 2)}* | "
                          f"*{_paper(rew, 4)}* | *{_paper(eff, 3)}* | – |")  # fmt: skip
     episodes = sorted({r.episodes for r in rows})
-    note = (f"\nOurs on the {', '.join(map(str, episodes))} test scenarios; *paper*: its Table II (no timeout "
-            f"column, U not stated). Rates: Wilson intervals; time (successful episodes) and reward: bootstrap "
-            f"over episodes. η = reward / (U / {efficiency_unit:g}), U the transitions consumed in training (eq. 17).\n")  # fmt: skip
+    source = "; *paper*: its Table II (no timeout column, U not stated)" if paper else ""
+    note = (f"\nOurs on the {', '.join(map(str, episodes))} {episodes_are}{source}. Rates: Wilson intervals; time "
+            f"(successful episodes) and reward: bootstrap over episodes. η = reward / (U / {efficiency_unit:g}), U the "
+            f"transitions consumed in training (eq. 17).\n")  # fmt: skip
     return "\n".join(lines) + "\n" + note
 
 

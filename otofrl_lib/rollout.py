@@ -23,8 +23,14 @@ def rollout(
     cfg: SimConfig,
     batch_size: int = 1024,
     progress: bool = True,
+    world=crowd,
 ) -> list[dict]:
     """Play one episode per scenario seed; return them in the minari_store episode format.
+
+    ``world`` is where the episodes play: anything with ``crowd``'s ``reset``, ``step``,
+    ``observation`` and ``step_info`` over a state with ``step`` and ``put_rows`` (default: the
+    simulated crowd; ``realworld.replay.RecordedCrowd`` replays recorded pedestrians, its
+    "seeds" the indices of its windows).
 
     Each episode: observations [T+1, N, 13] float32, actions [T, 2] float32, rewards [T],
     terminations [T], truncations [T], infos (world arrays, min_distance, event; T+1
@@ -39,21 +45,21 @@ def rollout(
     horizon = cfg.max_steps + 1
     slot_episode = np.arange(n_slots)  # index into seeds played by each slot; -1: idle
     next_episode = n_slots
-    state = crowd.reset(seeds[:n_slots], cfg)
+    state = world.reset(seeds[:n_slots], cfg)
     policy.reset(np.ones(n_slots, dtype=bool))
-    obs = crowd.observation(state, cfg)
-    info = crowd.step_info(state, None, cfg)
+    obs = world.observation(state, cfg)
+    info = world.step_info(state, None, cfg)
     buffers = _Buffers(n_slots, horizon, obs, info)
     buffers.write_state(np.arange(n_slots), np.zeros(n_slots, dtype=int), obs, info)
     episodes: list[dict | None] = [None] * len(seeds)
     bar = tqdm(total=len(seeds), desc=f"rollout {policy.name}", disable=not progress, leave=False)
     while (slot_episode >= 0).any():
         action = np.asarray(policy.act(obs), dtype=np.float32)
-        state, out = crowd.step(state, action, cfg)
+        state, out = world.step(state, action, cfg)
         done = out.terminated | out.truncated
         policy.record(out.reward, done)
-        obs = crowd.observation(state, cfg)
-        info = crowd.step_info(state, out, cfg)
+        obs = world.observation(state, cfg)
+        info = world.step_info(state, out, cfg)
         slots = np.flatnonzero(slot_episode >= 0)
         t = state.step[slots]  # steps taken, after this one
         buffers.write_step(slots, t - 1, action[slots], out, slots)
@@ -69,12 +75,12 @@ def rollout(
             if take:
                 slot_episode[refill] = np.arange(next_episode, next_episode + take)
                 next_episode += take
-                state = state.put_rows(refill, crowd.reset(seeds[slot_episode[refill]], cfg))
+                state = state.put_rows(refill, world.reset(seeds[slot_episode[refill]], cfg))
                 mask = np.zeros(n_slots, dtype=bool)
                 mask[refill] = True
                 policy.reset(mask)
-                obs = crowd.observation(state, cfg)
-                info = crowd.step_info(state, None, cfg)
+                obs = world.observation(state, cfg)
+                info = world.step_info(state, None, cfg)
                 buffers.write_state(refill, np.zeros(take, dtype=int), obs[refill], {k: v[refill] for k, v in info.items()})
     bar.close()
     return episodes

@@ -43,3 +43,12 @@ def test_no_avoiding_step_means_no_gain():
     episodes = rollout(OrcaPolicy(), scenarios.scenario_seed("val", np.arange(2)), SIM, progress=False)
     with pytest.raises(ValueError, match="no step where ORCA deviates by more than 3"):
         diagnostics.avoidance_gain(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02), threshold=3.0)  # deviations are at most 2 v_max
+
+
+def test_orca_rerun_on_its_recorded_observations_gives_its_actions_and_another_policy_does_not():
+    episodes = rollout(OrcaPolicy.from_sim(SIM, safety_space=0.02), scenarios.scenario_seed("val", np.arange(6)), SIM,
+                       progress=False)  # fmt: skip
+    same = diagnostics.recorded_action_error(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02))
+    assert same == {"episodes": 6, "steps": sum(len(e["actions"]) for e in episodes), "max_abs_difference": 0.0}
+    other = diagnostics.recorded_action_error(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.15))
+    assert other["max_abs_difference"] > 0.01

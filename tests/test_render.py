@@ -119,3 +119,41 @@ def test_render_error_keeps_previous_file(tmp_path, monkeypatch):
         render.animate_episode(target, **make_episode(4, 1), dpi=30)
     assert target.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["ep.gif"]
+
+
+def test_animate_episode_writes_weights_beside_the_humans(tmp_path):
+    ep = make_episode(6, 2)
+    weights = np.tile([0.25, 0.75], (7, 1))  # [T+1, N]
+    out = render.animate_episode(tmp_path / "w.gif", **ep, dpi=30, human_weights=weights)
+    with Image.open(out) as im:
+        assert getattr(im, "n_frames", 1) == 7
+    with pytest.raises(ValueError, match=r"human_weights must have shape \[T\+1, N\]=\[7, 2\], got \[6, 2\]"):
+        render.animate_episode(tmp_path / "bad.gif", **ep, human_weights=weights[:6])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.gif"]
+
+
+def test_comparison_figure_puts_every_panel_on_the_same_axes():
+    near, far = make_episode(8, 2), make_episode(8, 2)
+    far["robot_positions"] = far["robot_positions"] + [3.0, 0.0]  # this robot detours to the right
+    fig = render.comparison_figure({"near": near, "far": far, "third": make_episode(4, 1, collide=True)}, columns=2)
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in panels] == ["near", "far", "third (collision)"]
+    assert len({ax.get_xlim() for ax in panels}) == 1 and len({ax.get_ylim() for ax in panels}) == 1
+    assert panels[0].get_xlim()[1] > 3.0  # the common axes hold the detour
+    assert all(ax.get_legend() is None for ax in panels) and len(fig.legends) == 1
+    with pytest.raises(ValueError, match="at least one panel"):
+        render.comparison_figure({})
+
+
+def test_episode_arrays_of_a_rollout_episode_plot():
+    from otofrl_lib.config import sim_config
+    from otofrl_lib.policies import OrcaPolicy
+    from otofrl_lib.rollout import rollout
+    from otofrl_lib.sim import scenarios
+
+    sim = sim_config()
+    episode = rollout(OrcaPolicy(), scenarios.scenario_seed("test", np.arange(1)), sim, progress=False)[0]
+    arrays = render.episode_arrays(episode, sim)
+    assert arrays["robot_positions"].shape == (len(episode["actions"]) + 1, 2)
+    assert arrays["collisions"].shape == (len(episode["actions"]),)
+    render.plot_trajectory(**arrays)

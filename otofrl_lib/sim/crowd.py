@@ -24,8 +24,29 @@ RUNNING, SUCCESS, COLLISION, TIMEOUT = 0, 1, 2, 3
 EVENTS = {RUNNING: "running", SUCCESS: "success", COLLISION: "collision", TIMEOUT: "timeout"}
 
 
+class BatchRows:
+    """Row operations of a dataclass of arrays whose first axis is the environment ([B, ...] each)."""
+
+    def rows(self, selection: slice):
+        """The environments ``selection``, as a state of their own (views)."""
+        return type(self)(**{f.name: getattr(self, f.name)[selection] for f in fields(self)})
+
+    def concatenate(self, other):
+        """This state's environments followed by ``other``'s."""
+        return type(self)(**{f.name: np.concatenate([getattr(self, f.name), getattr(other, f.name)]) for f in fields(self)})
+
+    def put_rows(self, rows: np.ndarray, fresh):
+        """A copy with rows ``rows`` replaced by the rows of ``fresh`` (autoreset of finished envs)."""
+        out = {}
+        for f in fields(self):
+            column = getattr(self, f.name).copy()
+            column[rows] = getattr(fresh, f.name)
+            out[f.name] = column
+        return type(self)(**out)
+
+
 @dataclass
-class CrowdState:
+class CrowdState(BatchRows):
     """World-frame state of B environments."""
 
     robot_position: np.ndarray  # [B, 2]
@@ -41,23 +62,6 @@ class CrowdState:
     @property
     def batch_size(self) -> int:
         return len(self.seed)
-
-    def rows(self, selection: slice) -> "CrowdState":
-        """The environments ``selection``, as a state of their own (views)."""
-        return CrowdState(**{f.name: getattr(self, f.name)[selection] for f in fields(self)})
-
-    def concatenate(self, other: "CrowdState") -> "CrowdState":
-        """This state's environments followed by ``other``'s."""
-        return CrowdState(**{f.name: np.concatenate([getattr(self, f.name), getattr(other, f.name)]) for f in fields(self)})
-
-    def put_rows(self, rows: np.ndarray, fresh: "CrowdState") -> "CrowdState":
-        """A copy with rows ``rows`` replaced by the rows of ``fresh`` (autoreset of finished envs)."""
-        out = {}
-        for f in fields(self):
-            column = getattr(self, f.name).copy()
-            column[rows] = getattr(fresh, f.name)
-            out[f.name] = column
-        return CrowdState(**out)
 
 
 @dataclass
@@ -322,6 +326,25 @@ def reward_and_outcome(min_distance, reached_goal, last_step, cfg: SimConfig) ->
     return StepOutcome(reward, terminated, truncated, event, min_distance)
 
 
+def robot_motion(state, action: np.ndarray, cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The robot's step: world velocity [B, 2] of ``action`` [B, 2] (robot frame, clipped to norm
+    v_max), its new position [B, 2], and whether it reached its goal [B] (d_g <= r). ``state``: any
+    with the robot's position and goal (the simulated crowd's, or a replay of recorded pedestrians)."""
+    robot_vel = observe.to_world(clip_norm(np.asarray(action, dtype=np.float64), cfg.v_max),
+                                 observe.frame_angle(state.robot_position, state.robot_goal))  # fmt: skip
+    robot_position = state.robot_position + robot_vel * cfg.time_step
+    reached = _norm(robot_position - state.robot_goal)[:, 0] <= cfg.robot_radius
+    return robot_vel, robot_position, reached
+
+
+def step_gaps(relative_position: np.ndarray, relative_velocity: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """The closest robot-human gap [B, N] over a step, from each human's position and velocity relative
+    to the robot at its start ([B, N, 2] each): the closest approach of the relative motion segment
+    minus both radii (d_min of eq. 5 is its minimum over the humans)."""
+    end = relative_position + relative_velocity * cfg.time_step
+    return segment_distance(relative_position, end) - cfg.robot_radius - cfg.human_radius
+
+
 def step(state: CrowdState, action: np.ndarray, cfg: SimConfig) -> tuple[CrowdState, StepOutcome]:
     """Advance every environment by one time step.
 
@@ -332,17 +355,11 @@ def step(state: CrowdState, action: np.ndarray, cfg: SimConfig) -> tuple[CrowdSt
     """
     dt = cfg.time_step
     human_vel = human_velocities(state, cfg)
-    robot_vel = observe.to_world(clip_norm(np.asarray(action, dtype=np.float64), cfg.v_max),
-                                 observe.frame_angle(state.robot_position, state.robot_goal))  # fmt: skip
+    robot_vel, robot_position, reached = robot_motion(state, action, cfg)
     # Closest approach over the step's relative motion (CrowdNav uses the humans' previous
     # velocity here; we use the velocity they actually move with in this step).
-    rel_start = state.human_position - state.robot_position[:, None]
-    rel_end = rel_start + (human_vel - robot_vel[:, None]) * dt
-    gap = segment_distance(rel_start, rel_end) - cfg.robot_radius - cfg.human_radius  # [B, N]
+    gap = step_gaps(state.human_position - state.robot_position[:, None], human_vel - robot_vel[:, None], cfg)  # [B, N]
     min_distance = gap.min(axis=1) if gap.shape[1] else np.full(state.batch_size, np.inf)
-
-    robot_position = state.robot_position + robot_vel * dt
-    reached = _norm(robot_position - state.robot_goal)[:, 0] <= cfg.robot_radius  # d_g <= r
     outcome = reward_and_outcome(min_distance, reached, state.step + 1 >= cfg.max_steps, cfg)
 
     human_position = state.human_position + human_vel * dt

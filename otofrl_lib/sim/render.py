@@ -180,6 +180,39 @@ def comparison_figure(panels: dict[str, dict], columns: int = 4, panel_size: flo
     return fig
 
 
+def plot_recorded_window(ax=None, *, people, robot_positions, robot_goal, robot_radius, dt, collisions=None,
+                         title=None, time_marks_every=2.0):  # fmt: skip
+    """A robot episode among recorded pedestrians, on the scene's coordinates: every pedestrian's track
+    over the episode (``people`` [T+1, P, 2], NaN where absent) as a thin line with its end marked,
+    the robot's path with its time every ``time_marks_every`` s, its goal, and a collision."""
+    people, rp = np.asarray(people, dtype=float), np.asarray(robot_positions, dtype=float)
+    if people.ndim != 3 or people.shape[2] != 2 or rp.shape != (people.shape[0], 2):
+        raise ValueError(f"plot_recorded_window needs people [T+1, P, 2] and robot_positions [T+1, 2]; got "
+                         f"{people.shape} and {rp.shape}")  # fmt: skip
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 6))
+    seen = ~np.isnan(people[..., 0]).all(axis=0)  # [P] pedestrians present at some step
+    for track in people[:, seen].transpose(1, 0, 2):  # [T+1, 2] each
+        ax.plot(track[:, 0], track[:, 1], color="tab:blue", lw=0.8, alpha=0.6, zorder=1)
+        last = track[~np.isnan(track[:, 0])][-1]
+        ax.plot(*last, "o", color="tab:blue", ms=3, zorder=2)
+    ax.plot(rp[:, 0], rp[:, 1], color=ROBOT_EDGE, lw=2, zorder=3)
+    stride = max(1, int(round(time_marks_every / dt)))
+    for k in range(0, len(rp), stride):
+        ax.add_patch(Circle(rp[k], robot_radius, facecolor=ROBOT_COLOR, edgecolor=ROBOT_EDGE, alpha=0.5, zorder=3))
+        ax.text(*rp[k], f"{k * dt:.0f}", fontsize=6, ha="center", va="center", zorder=4)
+    ax.plot(*rp[0], "o", color="black", ms=5, zorder=4)
+    ax.plot(*np.asarray(robot_goal, dtype=float), "*", color="red", ms=15, mec="darkred", zorder=4)
+    if collisions is not None and np.asarray(collisions).any():
+        ax.plot(*rp[-1], "X", color="red", ms=12, zorder=5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
 def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
                     human_positions, human_goals, human_radius, dt,
                     collisions=None, title=None, fps=8, dpi=80, human_weights=None):
@@ -244,6 +277,15 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
         clock.set_text(f"t = {k * dt:.2f} s" + ("  collision" if hit else ""))
         clock.set_color("red" if hit else "black")
 
+    try:
+        return _write_gif(path, fig, draw_step, rp.shape[0], fps, dpi)
+    finally:
+        fig.clear()
+
+
+def _write_gif(path: pathlib.Path, fig: Figure, draw_step, frames: int, fps: int, dpi: int) -> pathlib.Path:
+    """Draw ``frames`` frames with ``draw_step(k)`` into a GIF at ``path``, atomically: on any error no
+    file is left at ``path`` (an earlier one stays) and the temporary file is removed."""
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.gif", dir=path.parent)
     os.close(fd)
     tmp = pathlib.Path(tmp_name)
@@ -253,7 +295,7 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
         # write a partial GIF (or raise anew) and mask the original error.
         with matplotlib.rc_context({"savefig.bbox": None}):
             writer.setup(fig, tmp, dpi=dpi)
-            for k in range(rp.shape[0]):
+            for k in range(frames):
                 draw_step(k)
                 writer.grab_frame()
             writer.finish()
@@ -261,6 +303,63 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    return path
+
+
+def _radar_axes(ax, radar_range: float) -> None:
+    ax.set_xlim(-radar_range, radar_range)
+    ax.set_ylim(-radar_range, radar_range)
+    ax.set_aspect("equal")
+    ax.set_xticks(np.arange(-np.floor(radar_range), np.floor(radar_range) + 1))
+    ax.set_yticks(np.arange(-np.floor(radar_range), np.floor(radar_range) + 1))
+    ax.grid(True, color="0.85")
+    ax.set_xlabel("towards the goal (m)")
+    ax.set_ylabel("left (m)")
+
+
+def radar_map(ax=None, *, people, command, goal, radar_range=5.0, human_radius=0.3, title=None):
+    """The paper's radar map of one logged state, in the robot frame (origin at the robot, x towards its
+    goal): a grid, the robot as a black dot, the people as red dots ([P, 2]), the commanded velocity
+    ([2], m/s, drawn as an arrow of its length in metres per second) and the goal ([2]; on the rim
+    when out of range)."""
+    people, command, goal = np.asarray(people, dtype=float), np.asarray(command, dtype=float), np.asarray(goal, float)
+    if people.ndim != 2 or people.shape[1] != 2 or command.shape != (2,) or goal.shape != (2,):
+        raise ValueError(f"radar_map needs people [P, 2], command [2], goal [2]; got {people.shape}, "
+                         f"{command.shape}, {goal.shape}")  # fmt: skip
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 5))
+    _radar_axes(ax, radar_range)
+    rim = goal * min(1.0, 0.95 * radar_range / max(float(np.linalg.norm(goal)), 1e-9))
+    ax.plot(*rim, "*", color="red", ms=12, mec="darkred", zorder=3)
+    for p in people:
+        ax.add_patch(Circle(p, human_radius, facecolor="red", edgecolor="darkred", alpha=0.8, zorder=2))
+    ax.plot(0, 0, "o", color="black", ms=9, zorder=4)
+    ax.arrow(0, 0, *command, width=0.04, color="black", length_includes_head=True, zorder=5)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def animate_radar(path, *, people, commands, goals, times, radar_range=5.0, human_radius=0.3, title="", fps=4,
+                  dpi=80):  # fmt: skip
+    """A GIF of the radar map, one frame per logged state: ``people`` a list of [P_k, 2], ``commands`` and
+    ``goals`` [K, 2], ``times`` [K] s, all in the robot frame of each state. Written atomically."""
+    commands, goals, times = np.asarray(commands, float), np.asarray(goals, float), np.asarray(times, float)
+    if not (len(people) == len(commands) == len(goals) == len(times)):
+        raise ValueError(f"animate_radar needs one entry per state: {len(people)} people frames, {len(commands)} "
+                         f"commands, {len(goals)} goals, {len(times)} times")  # fmt: skip
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig = Figure(figsize=(5, 5), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+
+    def draw_step(k):
+        ax.clear()
+        radar_map(ax, people=people[k], command=commands[k], goal=goals[k], radar_range=radar_range,
+                  human_radius=human_radius, title=f"{title}  t = {times[k]:.2f} s")  # fmt: skip
+
+    try:
+        return _write_gif(path, fig, draw_step, len(times), fps, dpi)
     finally:
         fig.clear()
-    return path

@@ -1,0 +1,1 @@
+"""Real pedestrian data and robot logs: readers and replay."""

@@ -1,0 +1,180 @@
+"""Reader for the ETH/UCY pedestrian trajectory text format, resampled to the simulator's clock.
+
+The format (the data README, ``shared/data/pedestrians/README.md`` beside the repository; used
+for the UCY "Zara" sequences of Lerner, Chrysanthou, Lischinski, "Crowds by Example", Computer
+Graphics Forum 2007, and the other ETH/UCY benchmark scenes): one observation per line,
+whitespace (tab) separated, four columns
+
+    frame (float)   pedestrian id (float, integer valued)   x (m)   y (m)
+
+in the world frame. A pedestrian's consecutive samples are 10 frames = 0.4 s apart (so the
+frame rate is 25 frames per second) and it is present only between its first and last sample.
+Blank lines and lines starting with ``#`` are skipped.
+
+The simulator steps every ``dt`` (0.25 s), which the 0.4 s samples do not divide, so each
+track is linearly interpolated onto the uniform clock t_k = t0 + k dt, t0 the file's earliest
+frame / frame_rate, the clock running up to its latest frame. A pedestrian gets a position at
+the clock instants inside [its first sample, its last sample] (within ``TIME_TOLERANCE``) and
+NaN elsewhere. A gap between two of its samples (a longer stretch than 10 frames) is bridged
+linearly too, as if it walked straight at constant speed: the README gives presence as the
+span from first to last sample, so the pedestrian counts as present through the gap. A
+pedestrian whose span holds no clock instant (a lone sample between two instants) keeps its
+column in ``ids`` but is never present.
+
+Malformed input raises ``TrajectoryFileError`` naming the file and the 1-based line, so a
+broken file stops a replay at once instead of feeding it NaN or misplaced pedestrians.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = ("frame", "pedestrian id", "x", "y")
+# s; a clock instant this close to a first or last sample counts as inside the span, so that
+# rounding in frame / frame_rate and t0 + k dt does not drop an instant that lands on a sample.
+TIME_TOLERANCE = 1e-9
+# T * P of the resampled array; ~400 MB of float64 positions. Far beyond any real scene at a
+# simulator dt (Zara 1: 1,442 x 148), so a larger one means dt in the wrong unit, not a wish.
+MAX_CELLS = 25_000_000
+
+
+class TrajectoryFileError(ValueError):
+    """A malformed ETH/UCY trajectory file; the message names the file and the 1-based line."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Pedestrian tracks on a uniform clock: the real crowd in the simulator's time steps."""
+
+    time: np.ndarray  # [T] s, 0, dt, 2 dt, …
+    position: np.ndarray  # [T, P, 2] world metres, NaN where the pedestrian is absent
+    ids: np.ndarray  # [P] the file's pedestrian ids, ascending
+    dt: float
+    source: str  # the file it was read from
+
+    def __post_init__(self):
+        expected = (len(self.time), len(self.ids), 2)
+        if self.position.shape != expected:
+            raise ValueError(f"Recording of {self.source}: position has shape {self.position.shape}, "
+                             f"expected {expected} from time [T] and ids [P]")  # fmt: skip
+
+    @property
+    def present(self) -> np.ndarray:  # [T, P] bool
+        """Where a pedestrian is in the scene (its position is finite)."""
+        return np.isfinite(self.position).all(axis=-1)
+
+    def velocity(self) -> np.ndarray:  # [T, P, 2] m/s, NaN where absent
+        """Finite differences of the resampled positions, finite at every present step.
+
+        Backward (p_t - p_{t-1}) / dt where both steps are present, so a velocity uses only the
+        past as a simulated human's would; forward (p_{t+1} - p_t) / dt at a pedestrian's first
+        step, which has no past; 0 for a pedestrian present at a single step, which has neither.
+        """
+        present = self.present
+        step = np.diff(self.position, axis=0) / self.dt  # [T-1, P, 2]; step[t] = (p_{t+1} - p_t) / dt
+        velocity = np.full_like(self.position, np.nan)
+        velocity[1:] = np.where((present[1:] & present[:-1])[..., None], step, np.nan)
+        entering = present.copy()  # [T, P] first step of a stretch of presence
+        entering[1:] &= ~present[:-1]
+        followed = np.zeros_like(present)  # [T, P] present at the next step too
+        followed[:-1] = present[1:]
+        velocity[:-1] = np.where((entering & followed)[:-1, :, None], step, velocity[:-1])
+        velocity[entering & ~followed] = 0.0
+        return velocity
+
+    def window(self, start: int, steps: int) -> Recording:
+        """Steps ``start .. start + steps - 1`` as a recording of their own, time restarting at 0.
+
+        A velocity of the window is computed from the window alone, so its first step uses a
+        forward difference even where the full recording has a past.
+        """
+        start, steps = operator.index(start), operator.index(steps)
+        total = len(self.time)
+        if start < 0 or steps < 1 or start + steps > total:
+            raise ValueError(f"window(start={start}, steps={steps}) of {self.source}: "
+                             f"needs start >= 0, steps >= 1 and start + steps <= T = {total}")  # fmt: skip
+        return Recording(time=np.arange(steps) * self.dt, position=self.position[start:start + steps].copy(),
+                         ids=self.ids.copy(), dt=self.dt, source=self.source)  # fmt: skip
+
+
+def _parse(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The file's observations in file order: frames [N], ids [N] int64, xy [N, 2].
+
+    Line by line rather than ``np.loadtxt`` so that every error names its line; the files are
+    a few thousand lines.
+    """
+    frames, ids, xy = [], [], []
+    latest: dict[int, tuple[str, int]] = {}  # id -> (frame as written, line) of its latest sample
+    with path.open(encoding="utf-8", errors="replace") as lines:  # undecodable bytes fail as non-numeric
+        for number, line in enumerate(lines, start=1):
+            text = line.strip()
+            if not text or text.startswith("#"):
+                continue
+            where = f"{path}, line {number}"
+            fields = text.split()
+            if len(fields) != len(COLUMNS):
+                raise TrajectoryFileError(f"{where}: found {len(fields)} columns, expected {len(COLUMNS)} "
+                                          f"({', '.join(COLUMNS)})")  # fmt: skip
+            values = []
+            for name, field in zip(COLUMNS, fields):
+                try:
+                    value = float(field)
+                except ValueError:
+                    raise TrajectoryFileError(f"{where}: {name} {field!r} is not a number") from None
+                if not math.isfinite(value):
+                    raise TrajectoryFileError(f"{where}: {name} {field!r} is not finite")
+                values.append(value)
+            frame, pid, x, y = values
+            if not pid.is_integer():
+                raise TrajectoryFileError(f"{where}: pedestrian id {fields[1]!r} is not an integer")
+            pid = int(pid)
+            if pid in latest and frame <= float(latest[pid][0]):
+                before, before_line = latest[pid]
+                raise TrajectoryFileError(f"{where}: pedestrian {pid} at frame {fields[0]} after frame {before} "
+                                          f"(line {before_line}); a pedestrian's frames must strictly increase "
+                                          "along the file")  # fmt: skip
+            latest[pid] = (fields[0], number)
+            frames.append(frame)
+            ids.append(pid)
+            xy.append((x, y))
+    if not frames:
+        raise TrajectoryFileError(f"{path}: no observations (only blank or # lines)")
+    return np.array(frames), np.array(ids, dtype=np.int64), np.array(xy)
+
+
+def read_ethucy(path: str | Path, *, frame_rate: float = 25.0, dt: float = 0.25) -> Recording:
+    """Read an ETH/UCY trajectory file onto the clock 0, dt, 2 dt, … (module docstring: the rule).
+
+    ``frame_rate`` converts frame numbers to seconds (25: the README's 10 frames = 0.4 s);
+    ``dt`` is the simulator's step.
+    """
+    for name, value in (("frame_rate", frame_rate), ("dt", dt)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"read_ethucy: {name} = {value!r}, must be finite and > 0")
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"ETH/UCY trajectory file not found: {path}")
+    frames, ids, xy = _parse(path)
+    times = frames / frame_rate  # [N] s
+    t0 = times.min()
+    order = np.argsort(ids, kind="stable")  # [N] grouped by id, each group in file order = time order
+    pedestrians, starts = np.unique(ids[order], return_index=True)  # [P] ascending, [P] group starts in order
+    span_steps = (times.max() - t0 + TIME_TOLERANCE) / dt
+    if (span_steps + 1) * len(pedestrians) > MAX_CELLS:
+        raise ValueError(f"read_ethucy({path}): dt = {dt!r} s gives {span_steps + 1:.3g} steps x "
+                         f"{len(pedestrians)} pedestrians, over {MAX_CELLS:,} cells; is dt in seconds?")  # fmt: skip
+    clock = t0 + np.arange(math.floor(span_steps) + 1) * dt  # [T] s, the file's time base
+    position = np.full((len(clock), len(pedestrians), 2), np.nan)
+    for column, track in enumerate(np.split(order, starts[1:])):
+        t, p = times[track], xy[track]  # [n] increasing, [n, 2]
+        inside = slice(np.searchsorted(clock, t[0] - TIME_TOLERANCE, side="left"),
+                       np.searchsorted(clock, t[-1] + TIME_TOLERANCE, side="right"))  # fmt: skip
+        for axis in range(2):
+            position[inside, column, axis] = np.interp(clock[inside], t, p[:, axis])
+    return Recording(time=np.arange(len(clock)) * dt, position=position, ids=pedestrians, dt=float(dt),
+                     source=str(path))  # fmt: skip

@@ -1,0 +1,135 @@
+"""The ETH/UCY reader: resampling onto the simulator's clock, presence, velocities, errors, Zara 1."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from otofrl_lib.realworld.ethucy import Recording, TrajectoryFileError, read_ethucy
+
+# Outside the repository, as the data README asks (tests read it from ../shared/data/pedestrians/).
+ZARA1 = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "pedestrians" / "crowds_zara01.txt"
+
+
+def write(tmp_path, rows, name="ped.txt"):
+    """A trajectory file of the given lines (strings verbatim, tuples as tab-separated columns)."""
+    path = tmp_path / name
+    lines = [row if isinstance(row, str) else "\t".join(repr(float(v)) for v in row) for row in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def walker(pid, first, last, start=(1.0, -2.0), velocity=(0.5, 0.25)):
+    """Samples every 10 frames (0.4 s) from frame ``first`` to ``last`` of a constant-velocity walk."""
+    frames = np.arange(first, last + 1, 10)
+    return [(f, pid, start[0] + velocity[0] * f / 25, start[1] + velocity[1] * f / 25) for f in frames]
+
+
+def test_straight_walker_resamples_exactly(tmp_path):
+    rec = read_ethucy(write(tmp_path, walker(7, 0, 100)))  # 0 .. 4 s
+    assert rec.dt == 0.25 and rec.ids.tolist() == [7] and rec.source.endswith("ped.txt")
+    np.testing.assert_array_equal(rec.time, np.arange(17) * 0.25)
+    line = np.array([1.0, -2.0]) + np.array([0.5, 0.25]) * rec.time[:, None]
+    np.testing.assert_allclose(rec.position[:, 0], line, rtol=0, atol=1e-12)
+
+
+def test_entering_and_leaving(tmp_path):
+    rec = read_ethucy(write(tmp_path, walker(1, 0, 200) + walker(2, 50, 120)))
+    # pedestrian 2: samples 2.0 .. 4.8 s; clock instants inside are 2.0, 2.25, ..., 4.75 (steps 8 .. 19)
+    expected = (rec.time >= 2.0) & (rec.time <= 4.8)
+    assert rec.present[:, 1].tolist() == expected.tolist() and np.flatnonzero(expected)[[0, -1]].tolist() == [8, 19]
+    assert np.isnan(rec.position[~expected, 1]).all() and np.isfinite(rec.position[expected, 1]).all()
+    assert rec.present[:, 0].all() and len(rec.time) == 33  # 0 .. 8 s
+
+
+def test_velocity_is_the_walk_at_every_present_step(tmp_path):
+    rec = read_ethucy(write(tmp_path, walker(1, 0, 200) + walker(2, 50, 120, velocity=(-1.0, 0.75))))
+    v, present = rec.velocity(), rec.present
+    np.testing.assert_allclose(v[present[:, 0], 0], [[0.5, 0.25]] * present[:, 0].sum(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v[present[:, 1], 1], [[-1.0, 0.75]] * present[:, 1].sum(), rtol=0, atol=1e-12)
+    assert np.isnan(v[~present]).all()
+
+
+def test_one_sample_pedestrian_has_zero_velocity(tmp_path):
+    rec = read_ethucy(write(tmp_path, walker(1, 0, 100) + [(50.0, 9.0, 3.0, 4.0)]))  # frame 50 = 2.0 s = step 8
+    assert rec.present[:, 1].tolist() == [k == 8 for k in range(len(rec.time))]
+    np.testing.assert_array_equal(rec.position[8, 1], [3.0, 4.0])
+    np.testing.assert_array_equal(rec.velocity()[8, 1], [0.0, 0.0])
+
+
+def test_interleaved_pedestrians_and_skipped_lines(tmp_path):
+    a, b = walker(5, 0, 40, start=(0.0, 0.0)), walker(3, 20, 60, start=(10.0, 0.0), velocity=(-1.0, 0.0))
+    rows = ["# frame id x y", "", a[0], a[1], a[2], b[0], a[3], b[1], a[4], b[2], b[3], "   ", b[4]]
+    rec = read_ethucy(write(tmp_path, rows))
+    assert rec.ids.tolist() == [3, 5]  # ascending, not in order of appearance
+    np.testing.assert_allclose(rec.position[4], [[9.0, 0.0], [0.5, 0.25]], rtol=0, atol=1e-12)  # both at 1.0 s
+    assert rec.present[:, 0].tolist() == [False] * 4 + [True] * 6  # id 3: 0.8 .. 2.4 s
+    assert rec.present[:, 1].tolist() == [True] * 7 + [False] * 3  # id 5: 0 .. 1.6 s
+
+
+def test_gap_is_bridged_linearly(tmp_path):
+    rows = [(0.0, 1.0, 0.0, 0.0), (10.0, 1.0, 0.4, 0.0), (60.0, 1.0, 2.4, 1.0)]  # no sample 0.4 .. 2.4 s
+    rec = read_ethucy(write(tmp_path, rows))
+    assert rec.present[:, 0].all()
+    np.testing.assert_allclose(rec.position[6, 0], [1.5, 0.55], atol=1e-12)  # 1.5 s: 1.1 / 2.0 of the gap
+
+
+@pytest.mark.parametrize(
+    ("rows", "match"),
+    [
+        (["0\t1\t2.0"], r"ped\.txt, line 1: found 3 columns, expected 4"),
+        (["# header", "0\t1\t2\t3\t4"], r"ped\.txt, line 2: found 5 columns, expected 4"),
+        (["0\t1\t2\t3", "10\tone\t2\t3"], r"ped\.txt, line 2: pedestrian id 'one' is not a number"),
+        (["0\t1\tnan\t3"], r"ped\.txt, line 1: x 'nan' is not finite"),
+        (["", "0\t1\t2\tinf"], r"ped\.txt, line 2: y 'inf' is not finite"),
+        (["0\t1.5\t2\t3"], r"ped\.txt, line 1: pedestrian id '1.5' is not an integer"),
+        (["10\t1\t2\t3", "0\t2\t2\t3", "10\t1\t2\t3"],
+         r"ped\.txt, line 3: pedestrian 1 at frame 10 after frame 10 \(line 1\)"),
+        (["20\t1\t2\t3", "10\t1\t2\t3"], r"ped\.txt, line 2: pedestrian 1 at frame 10 after frame 20 \(line 1\)"),
+        (["# only a comment", "  "], r"ped\.txt: no observations"),
+    ],
+    ids=["few-columns", "many-columns", "non-numeric", "nan", "inf", "non-integer-id", "duplicate-frame",
+         "decreasing-frame", "empty"],
+)  # fmt: skip
+def test_bad_file_names_file_and_line(tmp_path, rows, match):
+    with pytest.raises(TrajectoryFileError, match=match):
+        read_ethucy(write(tmp_path, rows))
+
+
+def test_bad_arguments_and_missing_file(tmp_path):
+    path = write(tmp_path, walker(1, 0, 20))
+    for kwargs, name in (({"frame_rate": 0.0}, "frame_rate"), ({"dt": -0.25}, "dt"), ({"dt": float("nan")}, "dt")):
+        with pytest.raises(ValueError, match=f"{name} = "):
+            read_ethucy(path, **kwargs)
+    with pytest.raises(ValueError, match="is dt in seconds"):  # 1e-9 s steps: a clear error, not a huge array
+        read_ethucy(path, dt=1e-9)
+    with pytest.raises(FileNotFoundError, match="absent.txt"):
+        read_ethucy(tmp_path / "absent.txt")
+
+
+def test_window(tmp_path):
+    rec = read_ethucy(write(tmp_path, walker(1, 0, 200) + walker(2, 50, 120)))
+    part = rec.window(10, 5)
+    assert isinstance(part, Recording) and part.dt == rec.dt and part.ids.tolist() == [1, 2]
+    np.testing.assert_array_equal(part.time, np.arange(5) * 0.25)
+    np.testing.assert_array_equal(part.position, rec.position[10:15])
+    assert np.array_equal(rec.window(0, len(rec.time)).position, rec.position, equal_nan=True)
+    for start, steps in ((-1, 3), (30, 4), (0, 0)):
+        with pytest.raises(ValueError, match=r"window\(start="):
+            rec.window(start, steps)
+
+
+def test_zara1():
+    if not ZARA1.exists():
+        pytest.skip(f"Zara 1 is not at {ZARA1} (see the data README; it is not copied into the repository)")
+    rec = read_ethucy(ZARA1)
+    frames = np.loadtxt(ZARA1, usecols=0)
+    assert len(rec.ids) == 148 and rec.dt == 0.25
+    span = (frames.max() - frames.min()) / 25.0  # s
+    assert len(rec.time) == int(np.floor(span / 0.25 + 1e-9)) + 1 == 1442  # 0 .. 360.25 s of 0 .. 360.4 s
+    present = rec.present
+    assert present.any(axis=0).all() and np.isfinite(rec.position[present]).all()
+    speed = np.linalg.norm(rec.velocity()[present], axis=-1)
+    assert np.isfinite(speed).all() and 0.3 < np.median(speed) < 2.0
