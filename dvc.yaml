@@ -332,6 +332,7 @@ stages:
       - data/metrics/otofrl_fixed_rtg.json
       - data/metrics/otofrl_uniform_sampling.json
       - data/metrics/otofrl_single_timescale.json
+      - data/metrics/real_world.json
       - data/metrics/dataset.json
       - data/metrics/offline_training.json
       - data/metrics/online_training.json
@@ -378,6 +379,8 @@ stages:
       - figures/table2.csv:
           cache: false
       - figures/pipeline.md:
+          cache: false
+      - figures/table_real_world.md:
           cache: false
       - figures/trajectories:
           cache: false

@@ -158,6 +158,23 @@ class SimConfig:
     def check(self, section: str) -> None:
         if self.max_steps < 1:
             raise ConfigError(f"{section}.time_limit = {self.time_limit}: shorter than one time_step")
+        # Two necessary conditions of the circle crossing's placement (scenarios.circle_crossing), so a
+        # clearly infeasible scene fails here rather than after its rejection sampling gives up. Every
+        # human's start and goal lies in the annulus R +- a (a: the largest radial start noise), and the
+        # 2N of them keep 2 rho = 2 r_h + d apart: their discs of radius rho must fit, disjoint, in the
+        # annulus widened by rho.
+        a, rho = math.sqrt(2) * self.human_v_pref / 2, self.human_radius + self.discomfort_dist / 2
+        annulus = math.pi * ((self.circle_radius + a + rho) ** 2 - max(0.0, self.circle_radius - a - rho) ** 2)
+        if 2 * self.n_humans * math.pi * rho**2 > annulus:
+            raise ConfigError(f"{section}: {self.n_humans} humans' starts and goals, {2 * rho:g} m apart "
+                              f"(2 human_radius + discomfort_dist), do not fit around a circle of radius "
+                              f"{self.circle_radius} (n_humans, human_radius, discomfort_dist, circle_radius)")  # fmt: skip
+        # A human must keep r_r + r_h + d from the robot's start (0, -R) and goal (0, R); the annulus
+        # point farthest from both is (R + a, 0).
+        if self.robot_radius + self.human_radius + self.discomfort_dist > math.hypot(self.circle_radius + a,
+                                                                                     self.circle_radius):
+            raise ConfigError(f"{section}.robot_radius = {self.robot_radius}: no human can start clear of the robot's "
+                              f"start and goal on a circle of radius {self.circle_radius}")  # fmt: skip
 
 
 def sim_config(values: dict | None = None, **overrides) -> SimConfig:

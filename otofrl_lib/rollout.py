@@ -55,6 +55,11 @@ def rollout(
     bar = tqdm(total=len(seeds), desc=f"rollout {policy.name}", disable=not progress, leave=False)
     while (slot_episode >= 0).any():
         action = np.asarray(policy.act(obs), dtype=np.float32)
+        bad = ~np.isfinite(action).all(axis=1) & (slot_episode >= 0)
+        if bad.any():
+            rows = np.flatnonzero(bad)
+            raise ValueError(f"policy {policy.name!r} acted {action[rows[0]].tolist()} in scenario "
+                             f"{int(seeds[slot_episode[rows[0]]])}: actions must be finite")  # fmt: skip
         state, out = world.step(state, action, cfg)
         done = out.terminated | out.truncated
         policy.record(out.reward, done)

@@ -109,18 +109,6 @@ def test_bad_arguments_and_missing_file(tmp_path):
         read_ethucy(tmp_path / "absent.txt")
 
 
-def test_window(tmp_path):
-    rec = read_ethucy(write(tmp_path, walker(1, 0, 200) + walker(2, 50, 120)))
-    part = rec.window(10, 5)
-    assert isinstance(part, Recording) and part.dt == rec.dt and part.ids.tolist() == [1, 2]
-    np.testing.assert_array_equal(part.time, np.arange(5) * 0.25)
-    np.testing.assert_array_equal(part.position, rec.position[10:15])
-    assert np.array_equal(rec.window(0, len(rec.time)).position, rec.position, equal_nan=True)
-    for start, steps in ((-1, 3), (30, 4), (0, 0)):
-        with pytest.raises(ValueError, match=r"window\(start="):
-            rec.window(start, steps)
-
-
 def test_zara1():
     if not ZARA1.exists():
         pytest.skip(f"Zara 1 is not at {ZARA1} (see the data README; it is not copied into the repository)")

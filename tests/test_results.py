@@ -112,7 +112,7 @@ def test_the_generated_block_is_replaced_and_nothing_else(tmp_path):
     assert readme.read_text() == "no markers\n"
 
 
-@pytest.mark.parametrize("name", ["figures/table2.md", "figures/pipeline.md"])
+@pytest.mark.parametrize("name", ["figures/table2.md", "figures/table_real_world.md", "figures/pipeline.md"])
 def test_the_readme_holds_the_generated_tables(name):
     table = ROOT / name
     assert table.is_file(), f"{name} is written by `dvc repro results`"
@@ -151,3 +151,17 @@ def test_showcase_scenarios_follow_their_rules():
     assert "otofrl_collides" not in results.showcase_scenarios(events)  # a rule no scenario meets draws nothing
     with pytest.raises(ValueError, match=r"needs the outcomes of \['ORCA'\]"):
         results.showcase_scenarios({"OTOFRL": events["OTOFRL"]})
+
+
+def test_the_real_world_table_is_the_tracked_replay():
+    from otofrl_lib.config import eval_config, load_params, results_config
+
+    params = load_params(ROOT / "params.yaml")
+    cfg = results_config(params["results"])
+    real_world = json.loads((ROOT / "data" / "metrics" / "real_world.json").read_text())
+    rows = [results.method_row(m, confidence=cfg.confidence, resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed)
+            for m in real_world["methods"].values()]  # fmt: skip
+    assert [r.method for r in rows] == list(methods.METHODS), "every method played the real-world windows"
+    assert (ROOT / "figures" / "table_real_world.md").read_text() == results.markdown(
+        rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit, paper={},
+        episodes_are=f"windows of {real_world['trajectories']}")

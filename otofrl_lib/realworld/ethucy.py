@@ -28,7 +28,6 @@ broken file stops a replay at once instead of feeding it NaN or misplaced pedest
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,20 +85,6 @@ class Recording:
         velocity[:-1] = np.where((entering & followed)[:-1, :, None], step, velocity[:-1])
         velocity[entering & ~followed] = 0.0
         return velocity
-
-    def window(self, start: int, steps: int) -> Recording:
-        """Steps ``start .. start + steps - 1`` as a recording of their own, time restarting at 0.
-
-        A velocity of the window is computed from the window alone, so its first step uses a
-        forward difference even where the full recording has a past.
-        """
-        start, steps = operator.index(start), operator.index(steps)
-        total = len(self.time)
-        if start < 0 or steps < 1 or start + steps > total:
-            raise ValueError(f"window(start={start}, steps={steps}) of {self.source}: "
-                             f"needs start >= 0, steps >= 1 and start + steps <= T = {total}")  # fmt: skip
-        return Recording(time=np.arange(steps) * self.dt, position=self.position[start:start + steps].copy(),
-                         ids=self.ids.copy(), dt=self.dt, source=self.source)  # fmt: skip
 
 
 def _parse(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -294,8 +294,35 @@ def _norm(v: np.ndarray) -> np.ndarray:
 
 
 def clip_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
-    norm = _norm(v)
-    return np.where(norm > max_norm, v * (max_norm / np.where(norm > 0, norm, 1.0)), v)
+    """``v`` [..., 2] scaled down to norm ``max_norm`` where longer (finite components)."""
+    with np.errstate(over="ignore"):  # handled below
+        norm = _norm(v)
+    clipped = np.where(norm > max_norm, v * (max_norm / np.where(norm > 0, norm, 1.0)), v)
+    huge = np.isinf(norm[..., 0])  # |v| overflows float64 (components beyond ~1e154): its direction, rescaled
+    if huge.any():
+        w = v[huge] / np.abs(v[huge]).max(axis=-1, keepdims=True)
+        clipped[huge] = w * (max_norm / _norm(w))
+    return clipped
+
+
+ACTION_SPACE = "robot-frame velocities [B, 2] (m/s, finite, real; norms above sim.v_max are clipped)"
+
+
+def checked_actions(action, batch_size: int) -> np.ndarray:
+    """``action`` as float64 [B, 2], or an error naming the action space: a non-finite, wrongly shaped
+    or non-real action would otherwise move the robot to NaN and leave the simulator's loops nothing
+    to terminate on."""
+    action = np.asarray(action)
+    if action.dtype.kind not in "biuf":  # bool, integer, float: complex, object and strings are refused
+        raise ValueError(f"actions of dtype {action.dtype}: expected {ACTION_SPACE}")
+    if action.shape != (batch_size, 2):
+        raise ValueError(f"actions of shape {list(action.shape)}: expected [{batch_size}, 2], {ACTION_SPACE}")
+    action = action.astype(np.float64)
+    bad = ~np.isfinite(action).all(axis=1)
+    if bad.any():
+        raise ValueError(f"non-finite action {action[bad][0].tolist()} in environment(s) {np.flatnonzero(bad)[:8].tolist()}: "
+                         f"expected {ACTION_SPACE}")  # fmt: skip
+    return action
 
 
 def segment_distance(start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -330,8 +357,8 @@ def robot_motion(state, action: np.ndarray, cfg: SimConfig) -> tuple[np.ndarray,
     """The robot's step: world velocity [B, 2] of ``action`` [B, 2] (robot frame, clipped to norm
     v_max), its new position [B, 2], and whether it reached its goal [B] (d_g <= r). ``state``: any
     with the robot's position and goal (the simulated crowd's, or a replay of recorded pedestrians)."""
-    robot_vel = observe.to_world(clip_norm(np.asarray(action, dtype=np.float64), cfg.v_max),
-                                 observe.frame_angle(state.robot_position, state.robot_goal))  # fmt: skip
+    action = checked_actions(action, len(state.robot_position))
+    robot_vel = observe.to_world(clip_norm(action, cfg.v_max), observe.frame_angle(state.robot_position, state.robot_goal))
     robot_position = state.robot_position + robot_vel * cfg.time_step
     reached = _norm(robot_position - state.robot_goal)[:, 0] <= cfg.robot_radius
     return robot_vel, robot_position, reached

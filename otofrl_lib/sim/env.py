@@ -100,6 +100,7 @@ class CircleCrossingEnv(gym.Env):
         self._key: int | None = None
         self._episode = 0
         self._state: crowd.CrowdState | None = None
+        self._ended = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -113,12 +114,19 @@ class CircleCrossingEnv(gym.Env):
         if scenario is None:
             scenario = int(episode_scenario_seed(self._key, self._episode))
         self._state = crowd.reset([scenario], self.cfg)
+        self._ended = False
         return crowd.observation(self._state, self.cfg)[0], _unbatch(crowd.step_info(self._state, None, self.cfg))
 
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        self._state, out = crowd.step(self._state, np.asarray(action, dtype=np.float64)[None], self.cfg)
+        if self._ended:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
+        action = np.asarray(action)
+        if action.shape != (2,):
+            raise ValueError(f"action of shape {list(action.shape)}: expected [2], {self.action_space}")
+        self._state, out = crowd.step(self._state, action[None], self.cfg)
+        self._ended = bool(out.terminated[0] or out.truncated[0])
         obs = crowd.observation(self._state, self.cfg)[0]
         info = _unbatch(crowd.step_info(self._state, out, self.cfg))
         return obs, float(out.reward[0]), bool(out.terminated[0]), bool(out.truncated[0]), info
@@ -159,7 +167,11 @@ class CircleCrossingVectorEnv(VectorEnv):
         if options:
             if set(options) - {"split", "indices"} or not {"split", "indices"} <= set(options):
                 raise ValueError("vector reset options: 'split' and 'indices' (one index per environment)")
-            scenario_seeds = scenarios.scenario_seed(options["split"], np.asarray(options["indices"]))
+            indices = np.asarray(options["indices"])
+            if indices.shape != (self.num_envs,):
+                raise ValueError(f"vector reset options: {len(np.atleast_1d(indices))} indices given for "
+                                 f"{self.num_envs} environments; one per environment")  # fmt: skip
+            scenario_seeds = scenarios.scenario_seed(options["split"], indices)
         self._state = crowd.reset(scenario_seeds, self.cfg)
         return crowd.observation(self._state, self.cfg), _with_masks(crowd.step_info(self._state, None, self.cfg))
 

@@ -18,6 +18,16 @@ from otofrl_lib.sim import rng
 SPLIT_BASE = {"train": 0, "val": 1_000_000_000, "test": 2_000_000_000}
 SPLIT_SIZE = 1_000_000_000
 _ATTEMPTS = 16  # candidate placements drawn at once per round of rejection sampling
+# Rounds of rejection sampling before a placement is given up as infeasible. A feasible scene needs a
+# few (the first round's 16 candidates almost always hold one); 1000 rounds are 16,000 candidates.
+MAX_ROUNDS = 1000
+
+
+def _infeasible(what: str, cfg: SimConfig) -> ConfigError:
+    return ConfigError(f"{what} after {MAX_ROUNDS * _ATTEMPTS} candidates: the scene looks infeasible with "
+                       f"sim.n_humans = {cfg.n_humans}, sim.circle_radius = {cfg.circle_radius}, "
+                       f"sim.robot_radius = {cfg.robot_radius}, sim.human_radius = {cfg.human_radius}, "
+                       f"sim.discomfort_dist = {cfg.discomfort_dist}")  # fmt: skip
 
 
 def scenario_seed(split: str, index) -> np.ndarray:
@@ -98,6 +108,8 @@ def draw_human_goals(
         goal[found] = cand[found, first[found]]
         pending &= ~found
         round_ += 1
+        if round_ == MAX_ROUNDS and pending.any():
+            raise _infeasible(f"no free goal for human {int(human[pending][0])}", cfg)
     return goal
 
 
@@ -159,6 +171,8 @@ def circle_crossing(seeds: np.ndarray, cfg: SimConfig) -> Placement:
             if not pending.any():
                 break
             round_ += 1
+            if round_ == MAX_ROUNDS:
+                raise _infeasible(f"no free start and goal for human {j}", cfg)
             start, goal = (c[:, 0] for c in _human_candidates(seeds, np.array([j]), round_, cfg))
         placed[:, n_placed], placed[:, n_placed + 1] = human_pos[:, j], human_goal[:, j]
     return Placement(robot_pos, robot_goal, human_pos, human_goal)

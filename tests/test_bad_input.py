@@ -1,0 +1,110 @@
+"""Bad input gets a clear error, never a hang: actions, infeasible scenes, vector resets, the single env.
+
+Each of these hung or went on silently before; a test that hangs fails after ``LIMIT`` seconds.
+"""
+
+import signal
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import otofrl_lib  # noqa: F401  (registers the environments)
+from otofrl_lib.config import ConfigError, eval_config, sim_config
+from otofrl_lib.evaluate import evaluate
+from otofrl_lib.policies import Policy
+from otofrl_lib.sim import crowd, scenarios
+
+LIMIT = 20  # s
+
+
+@pytest.fixture(autouse=True)
+def no_hang():
+    def fail(*_):
+        raise TimeoutError(f"hung for {LIMIT} s")
+
+    previous = signal.signal(signal.SIGALRM, fail)
+    signal.alarm(LIMIT)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+SIM = sim_config()
+
+
+@pytest.mark.parametrize("action, message", [
+    ([np.nan, 0.0], r"non-finite action \[nan, 0.0\] in environment\(s\) \[0\]"),
+    ([np.inf, 1.0], "non-finite action"),
+    ([1 + 2j, 0], "actions of dtype complex128"),
+    (["a", "b"], "actions of dtype <U1"),
+])  # fmt: skip
+def test_the_core_refuses_actions_outside_its_space(action, message):
+    state = crowd.reset(scenarios.scenario_seed("test", np.arange(1)), SIM)
+    with pytest.raises(ValueError, match=message):
+        crowd.step(state, np.array([action]), SIM)
+    with pytest.raises(ValueError, match=r"actions of shape \[1, 3\]: expected \[1, 2\], robot-frame velocities"):
+        crowd.step(state, np.zeros((1, 3)), SIM)
+
+
+def test_a_huge_action_is_clipped_in_its_direction_not_zeroed():
+    velocity = crowd.clip_norm(np.array([[1e300, 1e300], [3.0, 4.0], [-1e300, 0.0]]), 1.0)
+    np.testing.assert_allclose(velocity, [[2**-0.5, 2**-0.5], [0.6, 0.8], [-1.0, 0.0]])
+
+
+def test_the_vector_env_refuses_a_nan_action_of_one_environment():
+    env = gym.make_vec("OTOFRL/CircleCrossing-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    actions = np.zeros((3, 2))
+    actions[1] = np.nan
+    with pytest.raises(ValueError, match=r"in environment\(s\) \[1\]"):
+        env.step(actions)
+
+
+class NanPolicy(Policy):
+    name = "nan-emitter"
+
+    def act(self, obs):
+        return np.full((len(obs), 2), np.nan)
+
+
+def test_evaluation_names_the_policy_that_emits_nan():
+    with pytest.raises(ValueError, match=r"policy 'nan-emitter' acted \[nan, nan\] in scenario 2000000000"):
+        evaluate(NanPolicy(), SIM, eval_config(n_episodes=2, batch_size=2), progress=False)
+
+
+@pytest.mark.parametrize("overrides", [{"n_humans": 60}, {"robot_radius": 10.0}, {"circle_radius": 0.1},
+                                       {"human_radius": 3.0}])  # fmt: skip
+def test_clearly_infeasible_scenes_fail_at_load(overrides):
+    key = next(iter(overrides))
+    with pytest.raises(ConfigError, match=key):
+        sim_config(**overrides)
+    with pytest.raises(ConfigError, match=key):
+        gym.make("OTOFRL/CircleCrossing-v0", **overrides)
+
+
+def test_a_scene_that_passes_the_load_check_but_cannot_be_placed_gives_up_naming_the_config():
+    cfg = sim_config(n_humans=45)  # past the necessary condition, short of room in practice
+    with pytest.raises(ConfigError, match=r"no free start and goal for human \d+ after 16000 candidates: .*n_humans = 45"):
+        crowd.reset(scenarios.scenario_seed("test", np.arange(2)), cfg)
+
+
+def test_a_vector_reset_needs_one_index_per_environment():
+    env = gym.make_vec("OTOFRL/CircleCrossing-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match="2 indices given for 4 environments"):
+        env.reset(options={"split": "test", "indices": [0, 1]})
+
+
+def test_the_single_env_wants_a_reset_after_the_episode_ends_and_an_action_of_its_shape():
+    env = gym.make("OTOFRL/CircleCrossing-v0").unwrapped
+    env.reset(options={"split": "test", "index": 0})
+    with pytest.raises(ValueError, match=r"action of shape \[3\]: expected \[2\]"):
+        env.step(np.zeros(3))
+    ended = False
+    while not ended:  # straight ahead: the episode ends (a collision or the goal) within the time limit
+        _, _, terminated, truncated, _ = env.step(np.array([1.0, 0.0]))
+        ended = terminated or truncated
+    with pytest.raises(RuntimeError, match="the episode has ended"):
+        env.step(np.array([1.0, 0.0]))
+    env.reset()
+    env.step(np.array([1.0, 0.0]))
