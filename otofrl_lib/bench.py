@@ -247,7 +247,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
                 for _ in range(count):
                     with autocast(device, precision):
                         loss = loss_fn(model, batch)
-                    offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip)
+                    offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip, name)
                 if device.type == "cuda":
                     torch.cuda.synchronize()
 

@@ -67,9 +67,13 @@ def validate(cfg: T, section: str) -> T:
     return cfg
 
 
-def from_dict(cls: type[T], values: dict | None, section: str) -> T:
-    """Build ``cls`` from a (possibly partial) dict, rejecting unknown keys by name."""
-    values = dict(values or {})
+def from_dict(cls: type[T], values: dict | None, section: str, overrides: dict | None = None) -> T:
+    """Build ``cls`` from a (possibly partial) dict and keyword ``overrides``, rejecting unknown keys by name."""
+    if values is not None and not isinstance(values, dict):
+        hint = (" (papermill's -p passes a string; give a section as YAML with -y, e.g. -y 'dataset: {n_episodes: 8}')"
+                if isinstance(values, str) else "")  # fmt: skip
+        raise ConfigError(f"section '{section}' = {values!r}: expected a mapping of keys to values{hint}")
+    values = {**(values or {}), **(overrides or {})}
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)
     if unknown:
@@ -179,7 +183,7 @@ class SimConfig:
 
 def sim_config(values: dict | None = None, **overrides) -> SimConfig:
     """SimConfig from a params.yaml ``sim`` section, with keyword overrides."""
-    return from_dict(SimConfig, {**(values or {}), **overrides}, "sim")
+    return from_dict(SimConfig, values, "sim", overrides)
 
 
 @dataclass(frozen=True)
@@ -195,7 +199,7 @@ class DatasetConfig:
 
 
 def dataset_config(values: dict | None = None, **overrides) -> DatasetConfig:
-    return from_dict(DatasetConfig, {**(values or {}), **overrides}, "dataset")
+    return from_dict(DatasetConfig, values, "dataset", overrides)
 
 
 SPLITS = ("train", "val", "test")
@@ -212,7 +216,7 @@ class EvalConfig:
 
 
 def eval_config(values: dict | None = None, **overrides) -> EvalConfig:
-    return from_dict(EvalConfig, {**(values or {}), **overrides}, "evaluation")
+    return from_dict(EvalConfig, values, "evaluation", overrides)
 
 
 @dataclass(frozen=True)
@@ -247,7 +251,7 @@ class OfflineConfig:
 
 
 def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:
-    return from_dict(OfflineConfig, {**(values or {}), **overrides}, "offline")
+    return from_dict(OfflineConfig, values, "offline", overrides)
 
 
 @dataclass(frozen=True)
@@ -283,7 +287,7 @@ class OnlineConfig:
 
 
 def online_config(values: dict | None = None, **overrides) -> OnlineConfig:
-    return from_dict(OnlineConfig, {**(values or {}), **overrides}, "online")
+    return from_dict(OnlineConfig, values, "online", overrides)
 
 
 def online_variants(online: dict | None, ablations: dict | None) -> dict[str, OnlineConfig]:
@@ -292,6 +296,8 @@ def online_variants(online: dict | None, ablations: dict | None) -> dict[str, On
     A bad override fails naming the ablation (section ``ablations.<name>``) and the key.
     """
     variants = {"OTOFRL": online_config(online)}
+    if ablations is not None and not isinstance(ablations, dict):
+        raise ConfigError(f"section 'ablations' = {ablations!r}: expected a mapping of names to 'online' overrides")
     for name, overrides in (ablations or {}).items():
         if name in variants or not isinstance(overrides, dict):
             raise ConfigError(f"ablations.{name}: expected a new name mapped to a dict of 'online' overrides")
@@ -331,7 +337,7 @@ class CQLConfig:
 
 
 def cql_config(values: dict | None = None, **overrides) -> CQLConfig:
-    return from_dict(CQLConfig, {**(values or {}), **overrides}, "cql")
+    return from_dict(CQLConfig, values, "cql", overrides)
 
 
 @dataclass(frozen=True)
@@ -366,7 +372,7 @@ class ValueRLConfig:
 
 
 def value_rl_config(values: dict | None = None, **overrides) -> ValueRLConfig:
-    return from_dict(ValueRLConfig, {**(values or {}), **overrides}, "value_rl")
+    return from_dict(ValueRLConfig, values, "value_rl", overrides)
 
 
 @dataclass(frozen=True)
@@ -404,7 +410,7 @@ class PPOConfig:
 
 
 def ppo_config(values: dict | None = None, **overrides) -> PPOConfig:
-    return from_dict(PPOConfig, {**(values or {}), **overrides}, "ppo")
+    return from_dict(PPOConfig, values, "ppo", overrides)
 
 
 @dataclass(frozen=True)
@@ -419,7 +425,7 @@ class ResultsConfig:
 
 
 def results_config(values: dict | None = None, **overrides) -> ResultsConfig:
-    return from_dict(ResultsConfig, {**(values or {}), **overrides}, "results")
+    return from_dict(ResultsConfig, values, "results", overrides)
 
 
 @dataclass(frozen=True)
@@ -442,4 +448,4 @@ class RealWorldConfig:
 
 
 def realworld_config(values: dict | None = None, **overrides) -> RealWorldConfig:
-    return from_dict(RealWorldConfig, {**(values or {}), **overrides}, "realworld")
+    return from_dict(RealWorldConfig, values, "realworld", overrides)

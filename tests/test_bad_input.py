@@ -108,3 +108,68 @@ def test_the_single_env_wants_a_reset_after_the_episode_ends_and_an_action_of_it
         env.step(np.array([1.0, 0.0]))
     env.reset()
     env.step(np.array([1.0, 0.0]))
+
+
+# --- training that diverges, checkpoints that are not ours -------------------------------------------
+
+
+def test_a_diverging_run_stops_at_its_first_non_finite_loss_and_saves_nothing_non_finite(tmp_path):
+    from otofrl_lib.config import dataset_config, offline_config
+    from otofrl_lib.data import dataset, minari_store
+    from otofrl_lib.data.windows import TrajectoryWindows
+    from otofrl_lib.train import offline
+    from otofrl_lib.train.common import NonFiniteError, load_state, non_finite_entries
+
+    episodes = dataset.collect(SIM, dataset_config(n_episodes=8, batch_size=8), progress=False)
+    windows = TrajectoryWindows(minari_store.pad_episodes(episodes), context=4, gamma=0.99)
+    cfg = offline_config(updates=30, batch_size=8, context=4, hidden=16, dt_layers=1, dt_heads=1, rtgp_heads=2,
+                         warmup_updates=1, checkpoint_every=1, eval_every=30, learning_rate=1000.0)  # fmt: skip
+    with pytest.raises(NonFiniteError, match=r"the (DT|RTGP)'s loss \(eq. 1[56]\) = nan at update \d+|gradient of the"):
+        offline.pretrain(windows, SIM, cfg, tmp_path, progress=False)
+    saved = tmp_path / "offline.pt"
+    assert not saved.exists() or non_finite_entries(load_state(saved, __import__("torch").device("cpu"))) == []
+
+
+def test_a_state_holding_nan_is_neither_saved_nor_loaded(tmp_path):
+    import torch
+
+    from otofrl_lib.train.common import CheckpointError, NonFiniteError, read_checkpoint, save_atomic
+
+    state = {"identity": {"a": 1}, "model": {"weight": torch.tensor([1.0, float("nan")])}}
+    with pytest.raises(NonFiniteError, match=r"not saving .*: non-finite values in model.weight"):
+        save_atomic(tmp_path / "x.pt", state)
+    assert list(tmp_path.iterdir()) == []
+    torch.save(state, tmp_path / "x.pt")  # written by something else
+    with pytest.raises(CheckpointError, match="non-finite values in model.weight"):
+        read_checkpoint(tmp_path / "x.pt", {"a": 1}, torch.device("cpu"), "test")
+
+
+class _Payload:
+    def __reduce__(self):
+        import os
+
+        return os.mkdir, (str(self.target),)
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_without_running_it(tmp_path):
+    import torch
+
+    from otofrl_lib.train.common import CheckpointError, read_checkpoint
+
+    payload = _Payload()
+    payload.target = tmp_path / "ran"
+    torch.save({"identity": {}, "evil": payload}, tmp_path / "evil.pt")
+    with pytest.raises(CheckpointError, match="not a test checkpoint of this project"):
+        read_checkpoint(tmp_path / "evil.pt", {}, torch.device("cpu"), "test")
+    assert not (tmp_path / "ran").exists()
+
+
+@pytest.mark.parametrize("values, message", [
+    ([1, 2], r"section 'dataset' = \[1, 2\]: expected a mapping"),
+    ("{n_episodes: 8}", "give a section as YAML with -y"),
+])  # fmt: skip
+def test_a_section_that_is_not_a_mapping_is_named(values, message):
+    from otofrl_lib.config import dataset_config
+
+    with pytest.raises(ConfigError, match=message):
+        dataset_config(values)

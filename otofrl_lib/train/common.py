@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
 import os
+import pickle
 import tempfile
 import time
 from contextlib import contextmanager
@@ -97,8 +99,61 @@ def restore_random_state(rng: np.random.Generator, state: dict) -> None:
         torch.cuda.set_rng_state_all(state["torch_cuda"])
 
 
+class NonFiniteError(FloatingPointError):
+    """A loss or a gradient turned NaN or infinite: the run stops before its weights do."""
+
+
+def optimizer_step(opt: torch.optim.Optimizer, loss: torch.Tensor, what: str, update, *, clip: float | None = None,
+                   parameters=None) -> None:  # fmt: skip
+    """One step of ``opt`` on ``loss`` (its gradient clipped to norm ``clip`` over ``parameters``, default the
+    optimiser's), refused with a NonFiniteError naming ``what`` and ``update`` if the loss or the gradient
+    is not finite: one NaN step would make every weight NaN, and every later action."""
+    opt.zero_grad(set_to_none=True)
+    if not torch.isfinite(loss.detach()).all():
+        raise NonFiniteError(f"{what} = {loss.detach().float().mean().item()} at update {update}: the run diverged "
+                             "(a learning rate too high?); stopping before the weights turn non-finite")  # fmt: skip
+    loss.backward()
+    parameters = [p for g in opt.param_groups for p in g["params"]] if parameters is None else list(parameters)
+    if clip is not None:
+        norm = torch.nn.utils.clip_grad_norm_(parameters, clip)
+    else:
+        norm = torch.nn.utils.get_total_norm([p.grad for p in parameters if p.grad is not None])
+    if not torch.isfinite(norm):
+        raise NonFiniteError(f"the gradient of {what} at update {update} is not finite (norm {norm.item()}); "
+                             "stopping before the weights turn non-finite")  # fmt: skip
+    opt.step()
+
+
+def non_finite_entries(state, prefix: str = "") -> list[str]:
+    """The keys (dotted) of the floating-point tensors in a nested ``state`` holding NaN or inf."""
+    if isinstance(state, torch.Tensor):
+        return [prefix] if state.is_floating_point() and not torch.isfinite(state).all() else []
+    if isinstance(state, dict):
+        return [k for key, value in state.items() for k in non_finite_entries(value, f"{prefix}.{key}".strip("."))]
+    if isinstance(state, (list, tuple)):
+        return [k for i, value in enumerate(state) for k in non_finite_entries(value, f"{prefix}[{i}]")]
+    return []
+
+
+# What a checkpoint of ours holds besides tensors, containers and numbers: numpy arrays (replay memories,
+# seeds) and their dtypes. ``torch.load(weights_only=True)`` refuses every other global, so a file cannot
+# run code when it is read (checkpoints travel through git).
+_NUMPY_GLOBALS = [np._core.multiarray._reconstruct, np.ndarray, np.dtype] + [
+    cls for _, cls in inspect.getmembers(np.dtypes, inspect.isclass) if issubclass(cls, np.dtype)]  # fmt: skip
+
+
+def load_state(path: Path, device: torch.device) -> dict:
+    """A checkpoint's content, unpickled with ``weights_only=True`` (tensors, containers, numbers, numpy arrays)."""
+    with torch.serialization.safe_globals(_NUMPY_GLOBALS):
+        return torch.load(path, map_location=device, weights_only=True)
+
+
 def save_atomic(path: Path, state: dict) -> None:
-    """torch.save through a temporary file and a rename: a crash never leaves half a checkpoint."""
+    """torch.save through a temporary file and a rename: a crash never leaves half a checkpoint. A state
+    holding a non-finite tensor is refused: a diverged run must not leave weights a later stage loads."""
+    bad = non_finite_entries(state)
+    if bad:
+        raise NonFiniteError(f"not saving {path}: non-finite values in {', '.join(bad[:5])}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -129,11 +184,17 @@ def read_checkpoint(path: Path, wanted: dict, device: torch.device, kind: str, i
     """A checkpoint whose stored ``identity`` equals ``wanted`` but the keys ``ignore``, or a CheckpointError
     naming the path and every key that differs."""
     try:
-        state = torch.load(path, map_location=device, weights_only=False)
+        state = load_state(path, device)
         stored = {k: v for k, v in state["identity"].items() if k not in ignore}
         wanted = {k: v for k, v in wanted.items() if k not in ignore}
+    except pickle.UnpicklingError as err:  # a global outside _NUMPY_GLOBALS: code we will not run
+        raise CheckpointError(f"{path}: not a {kind} checkpoint of this project; it holds objects other than "
+                              f"tensors and arrays, which are not unpickled ({str(err).splitlines()[-1][:200]})") from err
     except Exception as err:  # torch raises many kinds for a truncated or foreign file
         raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({type(err).__name__}: {err})") from err
+    bad = non_finite_entries(state)
+    if bad:
+        raise CheckpointError(f"{path}: non-finite values in {', '.join(bad[:5])}; a diverged run's weights are not loaded")
     if stored != wanted:
         diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
         details = ", ".join(f"{k}: checkpoint {stored.get(k)!r} vs config {wanted.get(k)!r}" for k in diff)

@@ -33,8 +33,8 @@ from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
 from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
 from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
-from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, record_validation, resolve_device,
-                                     resume_identity, seeded, to_tensors, validation_curve)
+from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, optimizer_step, record_validation,
+                                     resolve_device, resume_identity, seeded, to_tensors, validation_curve)
 
 KEYS = ("states", "actions", "rewards", "next_states", "terminated")
 
@@ -127,14 +127,11 @@ class CQL:
         penalty = self.penalty(b, q_data)  # [2]
         gap = cfg.target_action_gap if cfg.lagrange else 0.0
         critic_loss = bellman + (self.alpha().detach() * (penalty - gap)).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
+        update = self.updates + 1
+        optimizer_step(self.critic_opt, critic_loss, "CQL's critic loss", update)
         if cfg.lagrange:  # dual ascent: alpha grows while the penalty exceeds the gap
             alpha_loss = -(self.alpha() * (penalty.detach() - gap)).sum() / 2
-            self.alpha_opt.zero_grad(set_to_none=True)
-            alpha_loss.backward()
-            self.alpha_opt.step()
+            optimizer_step(self.alpha_opt, alpha_loss, "CQL's alpha loss", update)
 
         dist = self.actor(b["states"])
         actions, log_prob = dist.rsample_with_log_prob()  # [B, A], [B]
@@ -144,13 +141,9 @@ class CQL:
         else:
             objective = self.critic(b["states"], actions).min(0).values
         actor_loss = (temperature * log_prob - objective).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_opt.step()
+        optimizer_step(self.actor_opt, actor_loss, "CQL's actor loss", update)
         temperature_loss = -(self.log_temperature * (log_prob.detach() + self.target_entropy)).mean()
-        self.temperature_opt.zero_grad(set_to_none=True)
-        temperature_loss.backward()
-        self.temperature_opt.step()
+        optimizer_step(self.temperature_opt, temperature_loss, "CQL's temperature loss", update)
 
         with torch.no_grad():  # Polyak averaging of the target critics
             for p, p_target in zip(self.critic.parameters(), self.target.parameters()):

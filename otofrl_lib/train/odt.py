@@ -30,7 +30,7 @@ from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, tempera
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.train.common import (Checkpointer, TrainClock, autocast, make_optimizer, resolve_device,
+from otofrl_lib.train.common import (Checkpointer, TrainClock, autocast, make_optimizer, optimizer_step, resolve_device,
                                      resume_identity, seeded, to_tensors)
 from otofrl_lib.train.online import Learner
 
@@ -67,14 +67,12 @@ class OdtLearner(Learner):
         self.model.train()
         with autocast(self.device, self.off.precision):
             losses = odt_losses(self.model, to_tensors(windows, self.device))
-        self.opt.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        torch.nn.utils.clip_grad_norm_(self.model.policy_parameters(), self.off.grad_clip)
-        self.opt.step()
+        update = self.sched.last_epoch + 1
+        optimizer_step(self.opt, losses["loss"], "ODT's policy loss", update, clip=self.off.grad_clip,
+                       parameters=self.model.policy_parameters())  # fmt: skip
         self.sched.step()
-        self.temperature_opt.zero_grad(set_to_none=True)
-        temperature_loss(self.model, losses["entropy"]).backward()
-        self.temperature_opt.step()
+        optimizer_step(self.temperature_opt, temperature_loss(self.model, losses["entropy"]), "ODT's temperature loss",
+                       update)  # fmt: skip
         return {"odt_nll": float(losses["nll"].detach()), "odt_entropy": float(losses["entropy"].detach()),
                 "odt_temperature": float(self.model.temperature().detach())}  # fmt: skip
 

@@ -23,9 +23,9 @@ from otofrl_lib.data.windows import TrajectoryWindows
 from otofrl_lib.models.dt import DecisionTransformer, DTConfig, masked_action_mse
 from otofrl_lib.models.rtgp import RTGP, RTGPConfig, masked_mse
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
-from otofrl_lib.train.common import (Checkpointer, CheckpointError, TrainClock, autocast, make_optimizer,
-                                     record_validation, resolve_device, resume_identity, seeded, to_tensors,
-                                     validation_curve, with_validation_curve)
+from otofrl_lib.train.common import (CheckpointError, Checkpointer, TrainClock, autocast, make_optimizer,
+                                     optimizer_step, record_validation, resolve_device, resume_identity, seeded,
+                                     to_tensors, validation_curve, with_validation_curve)
 
 CHECKPOINT = "offline.pt"
 
@@ -52,11 +52,9 @@ def rtgp_loss(rtgp: RTGP, b: dict[str, torch.Tensor]) -> torch.Tensor:
     return masked_mse(pred, b["returns_to_go"], b["mask"])
 
 
-def apply_update(model, opt, sched, loss: torch.Tensor, clip: float) -> float:
-    opt.zero_grad(set_to_none=True)
-    loss.backward()
-    torch.nn.utils.clip_grad_norm_(model.parameters(), clip)
-    opt.step()
+def apply_update(model, opt, sched, loss: torch.Tensor, clip: float, what: str) -> float:
+    """One clipped step of ``model``'s optimiser and its schedule; ``what`` names the loss if it diverges."""
+    optimizer_step(opt, loss, what, sched.last_epoch + 1, clip=clip, parameters=model.parameters())
     sched.step()
     return float(loss.detach())
 
@@ -161,8 +159,8 @@ def pretrain(
                 batch = to_tensors(windows.sample(cfg.batch_size, rng), device)
                 with autocast(device, cfg.precision):
                     losses = dt_loss(dt, batch), rtgp_loss(rtgp, batch)
-                dt_value = apply_update(dt, dt_opt, dt_sched, losses[0], cfg.grad_clip)
-                rtgp_value = apply_update(rtgp, rtgp_opt, rtgp_sched, losses[1], cfg.grad_clip)
+                dt_value = apply_update(dt, dt_opt, dt_sched, losses[0], cfg.grad_clip, "the DT's loss (eq. 16)")
+                rtgp_value = apply_update(rtgp, rtgp_opt, rtgp_sched, losses[1], cfg.grad_clip, "the RTGP's loss (eq. 15)")
                 run.update += 1
                 run.history["update"].append(run.update)
                 run.history["dt_loss"].append(dt_value)

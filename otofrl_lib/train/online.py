@@ -127,7 +127,8 @@ class OtofrlLearner(Learner):
         self.rtgp.train()
         with autocast(self.device, self.precision):
             error = last_step_error(self.rtgp, b)  # [B]
-        loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip)
+        loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip,
+                            "the RTGP's online loss (eq. 15)")  # fmt: skip
         replay.update_errors(picks, error.abs().detach().cpu().numpy())
         return loss
 
@@ -138,7 +139,7 @@ class OtofrlLearner(Learner):
         b = to_tensors(windows, self.device)
         with autocast(self.device, self.precision):
             loss = dt_loss(self.dt, b)
-        return apply_update(self.dt, self.dt_opt, self.dt_sched, loss, self.clip)
+        return apply_update(self.dt, self.dt_opt, self.dt_sched, loss, self.clip, "the DT's online loss (eq. 16)")
 
     def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
         losses = {}

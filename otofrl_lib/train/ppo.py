@@ -34,8 +34,8 @@ from otofrl_lib.config import EvalConfig, PPOConfig, SimConfig
 from otofrl_lib.models.dsrnn import DSRNN
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.sim import crowd, scenarios
-from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, record_validation, resolve_device,
-                                     resume_identity, seeded, validation_curve)
+from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, optimizer_step, record_validation,
+                                     resolve_device, resume_identity, seeded, validation_curve)
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, gamma: float,
@@ -175,7 +175,7 @@ def update(model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOC
              "values": rollout.values[:-1], "returns": returns, "advantages": advantages}.items()}  # fmt: skip
     model.train()
     totals: dict[str, list[float]] = {"policy": [], "value": [], "entropy": []}
-    for _ in range(cfg.epochs):
+    for epoch in range(cfg.epochs):
         for group in np.array_split(rng.permutation(cfg.n_envs), cfg.minibatches):
             g = torch.as_tensor(group, device=device)
             hidden = {k: v[g] for k, v in rollout.hidden.items()}
@@ -184,10 +184,8 @@ def update(model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOC
             b = {k: v[:, g] for k, v in data.items()}
             losses = ppo_losses(model, means, values, b, cfg)
             loss = losses["policy"] + cfg.value_coef * losses["value"] - cfg.entropy_coef * losses["entropy"]
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-            opt.step()
+            optimizer_step(opt, loss, "PPO's loss", f"epoch {epoch + 1} of a rollout", clip=cfg.grad_clip,
+                           parameters=model.parameters())  # fmt: skip
             for k, v in losses.items():
                 totals[k].append(float(v.detach()))
     return {k: float(np.mean(v)) for k, v in totals.items()}

@@ -42,7 +42,8 @@ from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
 from otofrl_lib.sim.observe import N_FEATURES
 from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, compact_episodes, expand_episodes,
-                                     record_validation, resolve_device, resume_identity, seeded, validation_curve)
+                                     optimizer_step, record_validation, resolve_device, resume_identity, seeded,
+                                     validation_curve)
 
 VALUE_NETWORKS = {"LSTM-RL": LSTMRLValue, "SARL": SARLValue}
 
@@ -143,9 +144,7 @@ def imitate(value: nn.Module, episodes: list[dict], cfg: ValueRLConfig, sim: Sim
         epoch = []
         for batch in order.split(cfg.batch_size):
             loss = nn.functional.mse_loss(value(states[batch]), targets[batch])
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
+            optimizer_step(opt, loss, "the imitation loss", f"{len(epoch) + 1} of imitation epoch {len(losses) + 1}")
             epoch.append(float(loss.detach()))
         losses.append(float(np.mean(epoch)))
     return losses
@@ -226,9 +225,7 @@ def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validatio
                     with torch.no_grad():
                         goal = b["rewards"] + gamma_bar * (1.0 - b["terminal"]) * target(b["next_states"])
                     loss = nn.functional.mse_loss(value(b["states"]), goal)
-                    opt.zero_grad(set_to_none=True)
-                    loss.backward()
-                    opt.step()
+                    optimizer_step(opt, loss, "the value loss", f"{len(losses) + 1} after RL episode {done}")
                     losses.append(float(loss.detach()))
                 before, done = done, done + n
                 if done // cfg.target_update_interval > before // cfg.target_update_interval:
