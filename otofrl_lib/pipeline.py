@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Callable
 
 import yaml
 
@@ -24,21 +25,29 @@ def _read(root: Path, path: str) -> dict:
     return json.loads(file.read_text())
 
 
+def _online_seconds(root: Path) -> float:
+    record = _read(root, "data/metrics/online_training.json")
+    runs = [v["seconds"] for v in record.values() if isinstance(v, dict) and "seconds" in v]
+    return sum(runs) + record["odt_pretrain_seconds"]
+
+
+def _baseline_seconds(name: str) -> Callable[[Path], float | None]:
+    return lambda root: _read(root, f"data/metrics/{methods.slug(name)}_training.json")["train_seconds"]
+
+
+# Each training stage and how its training time is read from what it wrote; the other stages train nothing.
+TRAINING_RECORDS: dict[str, Callable[[Path], float | None]] = {
+    "dataset": lambda root: _read(root, "data/metrics/dataset.json")["collect_seconds"],
+    "offline": lambda root: _read(root, "data/metrics/offline_training.json")["train_seconds"],
+    "online": _online_seconds,
+    **{methods.method(name).stage: _baseline_seconds(name) for name in methods.BASELINES},
+}
+
+
 def training_seconds(stage: str, root: Path) -> float | None:
-    """The training time ``stage`` recorded; None where it recorded none (nothing trained, or a run
-    resumed from a checkpoint written before the clock existed)."""
-    if stage == "dataset":
-        return _read(root, "data/metrics/dataset.json")["collect_seconds"]
-    if stage == "offline":
-        return _read(root, "data/metrics/offline_training.json")["train_seconds"]
-    if stage == "online":
-        record = _read(root, "data/metrics/online_training.json")
-        runs = [v["seconds"] for v in record.values() if isinstance(v, dict) and "seconds" in v]
-        return sum(runs) + record["odt_pretrain_seconds"]
-    baseline = {methods.method(name).stage: name for name in methods.BASELINES}
-    if stage in baseline:
-        return _read(root, f"data/metrics/{methods.slug(baseline[stage])}_training.json")["train_seconds"]
-    return None
+    """The training time ``stage`` recorded (None: none recorded, for a run resumed from a checkpoint
+    written before the clock existed); 0 for a stage that trains nothing."""
+    return TRAINING_RECORDS[stage](root) if stage in TRAINING_RECORDS else 0.0
 
 
 def _outputs(stage: dict) -> list[str]:
@@ -48,13 +57,16 @@ def _outputs(stage: dict) -> list[str]:
         for entry in stage.get(kind, []):
             path = entry if isinstance(entry, str) else next(iter(entry))
             if not path.startswith("data/executed/"):
-                names.append(Path(path).name + ("/" if not Path(path).suffix else ""))
+                folder = not Path(path).suffix  # named with its parent: data/real_world and figures/real_world
+                names.append(f"{Path(path).parent.name}/{Path(path).name}/" if folder else Path(path).name)
     return names
 
 
 def _hours(seconds: float | None) -> str:
     if seconds is None:
         return "not recorded"
+    if seconds == 0:
+        return "–"
     return f"{seconds / 3600:.2f}" if seconds >= 36 else f"{seconds:.0f} s"
 
 
@@ -70,5 +82,5 @@ def markdown(root: Path) -> str:
         options = re.search(r"-p baseline (\S+)", stage["cmd"])
         label = notebook.group(1) + (f" (`{options.group(1)}`)" if options else "") if notebook else "–"
         lines.append(f"| `{name}` | {label} | {', '.join(_outputs(stage))} | {_hours(seconds)} |")
-    lines.append(f"| **all** | | | **{total / 3600:.1f}** |")
+    lines.append(f"| **all recorded** | | | **{total / 3600:.1f}** |")
     return "\n".join(lines) + "\n"

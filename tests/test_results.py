@@ -159,9 +159,9 @@ def test_the_real_world_table_is_the_tracked_replay():
     params = load_params(ROOT / "params.yaml")
     cfg = results_config(params["results"])
     real_world = json.loads((ROOT / "data" / "metrics" / "real_world.json").read_text())
-    rows = [results.method_row(m, confidence=cfg.confidence, resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed)
-            for m in real_world["methods"].values()]  # fmt: skip
-    assert [r.method for r in rows] == list(methods.METHODS), "every method played the real-world windows"
+    assert sorted(real_world["methods"]) == sorted(methods.METHODS), "every method played the real-world windows"
+    rows = [results.method_row(real_world["methods"][name], confidence=cfg.confidence,
+                               resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed) for name in methods.METHODS]  # fmt: skip
     assert (ROOT / "figures" / "table_real_world.md").read_text() == results.markdown(
         rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit, paper={},
         episodes_are=f"windows of {real_world['trajectories']}")
