@@ -187,9 +187,15 @@ def read_checkpoint(path: Path, wanted: dict, device: torch.device, kind: str, i
         state = load_state(path, device)
         stored = {k: v for k, v in state["identity"].items() if k not in ignore}
         wanted = {k: v for k, v in wanted.items() if k not in ignore}
-    except pickle.UnpicklingError as err:  # a global outside _NUMPY_GLOBALS: code we will not run
-        raise CheckpointError(f"{path}: not a {kind} checkpoint of this project; it holds objects other than "
-                              f"tensors and arrays, which are not unpickled ({str(err).splitlines()[-1][:200]})") from err
+    except pickle.UnpicklingError as err:
+        lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+        refused = [line for line in lines if "GLOBAL" in line]  # torch names the global it would have called
+        if refused:
+            raise CheckpointError(f"{path}: not a {kind} checkpoint of this project; it holds objects other than "
+                                  f"tensors and arrays, which are not unpickled ({refused[0][:200]})") from err
+        after = [i + 1 for i, line in enumerate(lines) if "WeightsUnpickler error" in line and i + 1 < len(lines)]
+        reason = lines[after[0]] if after else lines[-1] if lines else type(err).__name__  # e.g. not a pickle at all
+        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({reason[:200]})") from err
     except Exception as err:  # torch raises many kinds for a truncated or foreign file
         raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({type(err).__name__}: {err})") from err
     bad = non_finite_entries(state)
