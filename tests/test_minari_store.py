@@ -193,3 +193,33 @@ def test_bad_dataset_id(tmp_path, bad_id):
     with pytest.raises(ValueError):
         load_episodes(bad_id, root=tmp_path)
     assert files_under(tmp_path) == []
+
+
+def test_an_edited_episode_count_or_a_flipped_bit_is_refused(tmp_path):
+    path = write(make_episodes(), tmp_path)
+    meta = path / "data" / "metadata.json"
+    meta.write_text(meta.read_text().replace('"total_episodes": 3', '"total_episodes": 2'))
+    with pytest.raises(DatasetError, match=r"metadata.json: corrupt or changed since the dataset was written"):
+        load_episodes(DID, root=tmp_path)
+    path = write(make_episodes(), tmp_path)  # rewritten: loads again
+    assert len(load_episodes(DID, root=tmp_path)) == 3
+    main = path / "data" / "main_data.hdf5"
+    data = bytearray(main.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    main.write_bytes(bytes(data))
+    with pytest.raises(DatasetError, match=r"main_data.hdf5: corrupt or changed"):
+        load_episodes(DID, root=tmp_path)
+
+
+def test_a_crash_between_the_two_renames_is_recovered_by_the_next_write(tmp_path):
+    path = write(make_episodes(), tmp_path)
+    # What a crash right after parking the old dataset leaves: no dataset, the old one in a temp dir.
+    leftover = tmp_path / ".tmp-minari-crashed"
+    leftover.mkdir()
+    os.rename(path, leftover / "previous")
+    (tmp_path / ".tmp-minari-stale").mkdir()
+    with pytest.raises(FileNotFoundError, match="a crashed rewrite parked the previous one in"):
+        load_episodes(DID, root=tmp_path)
+    write(make_episodes()[:2], tmp_path)
+    assert len(load_episodes(DID, root=tmp_path)) == 2
+    assert not list(tmp_path.glob(".tmp-minari-*"))

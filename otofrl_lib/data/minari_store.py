@@ -9,10 +9,21 @@ On-disk layout under ``root`` (what ``MINARI_DATASETS_PATH`` would point to)::
 
 Writes are atomic: the dataset is built in a hidden temp dir inside ``root``
 (same filesystem, so the final move is a rename) and only swapped in when done.
+A rewrite parks the old dataset inside that temp dir first; if a crash falls
+between the two renames, the next write puts the old one back before anything
+else, and removes the temp dirs earlier crashes left (one writer per ``root``).
+
+Beside the dataset, ``root/<dataset_id>.sha256.json`` holds the SHA-256 of each
+of its files, written with it and checked at every load, so a changed byte (a
+bit flip, an edited episode count) is an error, never silently different data.
+The checksums live outside the dataset's directory, whose bytes (and DVC hash)
+stay minari's.
 """
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
 import os
 import re
 import shutil
@@ -20,6 +31,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 import minari
@@ -34,6 +46,8 @@ _ID_RE = re.compile(r"(?:\w[-\w]*\w/)*\w[-\w]*-v\d+", re.ASCII)
 _STEP_KEYS = {"actions": np.float32, "rewards": np.float64,
               "terminations": np.bool_, "truncations": np.bool_}
 _REBUILD_HINT = "delete it and rerun the dataset stage to rebuild it"
+_TEMP_PREFIX = ".tmp-minari-"
+CHECKSUM_SUFFIX = ".sha256.json"
 
 
 class DatasetError(Exception):
@@ -106,6 +120,34 @@ def _minari_root(path: Path):
             os.environ["MINARI_DATASETS_PATH"] = old
 
 
+def checksum_path(dataset_id: str, root: str | Path) -> Path:
+    """Where the SHA-256 of the dataset's files are kept: beside its directory."""
+    return Path(root) / f"{_check_id(dataset_id)}{CHECKSUM_SUFFIX}"
+
+
+def _digests(dataset_dir: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``dataset_dir``, by path relative to it."""
+    out = {}
+    for path in sorted(p for p in dataset_dir.rglob("*") if p.is_file()):
+        digest = hashlib.sha256()
+        with path.open("rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+        out[path.relative_to(dataset_dir).as_posix()] = digest.hexdigest()
+    return out
+
+
+def _recover(root: Path, dataset_id: str) -> None:
+    """Undo what a crashed write left: a parked dataset goes back where it was (if nothing replaced it),
+    then the temp dirs are removed."""
+    final = root / dataset_id
+    for leftover in root.glob(f"{_TEMP_PREFIX}*"):
+        parked = leftover / "previous"
+        if parked.is_dir() and not final.exists():
+            os.rename(parked, final)
+        shutil.rmtree(leftover, ignore_errors=True)
+
+
 def write_dataset(episodes, *, dataset_id: str, root: str | Path, observation_space,
                   action_space, description: str = "", author: str = "",
                   algorithm_name: str = "") -> Path:
@@ -120,6 +162,7 @@ def write_dataset(episodes, *, dataset_id: str, root: str | Path, observation_sp
     eps = _validate(episodes)
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
+    _recover(root, dataset_id)
     final = root / dataset_id
     buffers = [EpisodeBuffer(id=i, seed=ep["seed"], observations=ep["observations"],
                              actions=ep["actions"], rewards=ep["rewards"],
@@ -127,7 +170,7 @@ def write_dataset(episodes, *, dataset_id: str, root: str | Path, observation_sp
                              infos=ep["infos"]) for i, ep in enumerate(eps)]
     # Leading dot: minari's dataset listing skips hidden dirs, so a leftover
     # from a hard crash (kill -9) never shows up as a dataset.
-    tmp = Path(tempfile.mkdtemp(prefix=".tmp-minari-", dir=root))
+    tmp = Path(tempfile.mkdtemp(prefix=_TEMP_PREFIX, dir=root))
     try:
         with _minari_root(tmp), warnings.catch_warnings():
             # minari warns about every optional field we deliberately leave
@@ -144,6 +187,8 @@ def write_dataset(episodes, *, dataset_id: str, root: str | Path, observation_sp
             (root / rel).parent.mkdir(exist_ok=True)
             if not (root / rel).exists():
                 shutil.copyfile(tmp / rel, root / rel)
+        sums = tmp / "checksums.json"
+        sums.write_text(json.dumps(_digests(tmp / dataset_id), indent=1, sort_keys=True) + "\n")
         old = tmp / "previous"
         if final.exists():
             os.rename(final, old)  # park the old one inside tmp: rmtree cleans it
@@ -153,6 +198,9 @@ def write_dataset(episodes, *, dataset_id: str, root: str | Path, observation_sp
             if old.exists():
                 os.rename(old, final)
             raise
+        # Last: a crash before this leaves the old checksums beside the new data, which the next load
+        # refuses (a mismatch), rather than checksums that vouch for data not written yet.
+        os.replace(sums, checksum_path(dataset_id, root))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return final
@@ -165,19 +213,27 @@ def load_episodes(dataset_id: str, *, root: str | Path) -> list[dict]:
     _check_id(dataset_id)
     data_dir = Path(root) / dataset_id / "data"
     if not data_dir.is_dir():
+        parked = [str(p) for p in Path(root).glob(f"{_TEMP_PREFIX}*/previous")]
+        crashed = f" (a crashed rewrite parked the previous one in {parked[0]}; the next write restores it)" if parked else ""
         raise FileNotFoundError(f"Minari dataset {dataset_id!r} not found: expected "
-                                f"directory {data_dir}; run the dataset stage to create it")
+                                f"directory {data_dir}{crashed}; run the dataset stage to create it")
     meta_path, main_path = data_dir / METADATA_FILE_NAME, data_dir / MAIN_FILE_NAME
     for path in (meta_path, main_path):
         if not path.is_file():
             raise DatasetError(f"dataset file {path} is missing (incomplete dataset); "
                                f"{_REBUILD_HINT}")
+    _verify_checksums(Path(root) / dataset_id, checksum_path(dataset_id, root))
     try:  # opening only parses metadata.json (spaces, counts)
         storage = minari.MinariDataset(data_dir).storage
         indices = range(storage.total_episodes)
+        with h5py.File(main_path, "r") as main:
+            stored = sum(1 for key in main if key.startswith("episode_"))
     except Exception as exc:
         raise DatasetError(f"dataset file {meta_path} is corrupt or truncated ({exc}); "
                            f"{_REBUILD_HINT}") from exc
+    if stored != storage.total_episodes:
+        raise DatasetError(f"{meta_path} says total_episodes = {storage.total_episodes} but {main_path} holds "
+                           f"{stored} episodes; {_REBUILD_HINT}")  # fmt: skip
     try:  # everything below reads main_data.hdf5
         raw = list(storage.get_episodes(indices))
         metas = list(storage.get_episode_metadata(indices))
@@ -189,6 +245,21 @@ def load_episodes(dataset_id: str, *, root: str | Path) -> list[dict]:
     except Exception as exc:
         raise DatasetError(f"dataset file {main_path} is corrupt or truncated ({exc}); "
                            f"{_REBUILD_HINT}") from exc
+
+
+def _verify_checksums(dataset_dir: Path, sums_path: Path) -> None:
+    if not sums_path.is_file():
+        raise DatasetError(f"{sums_path} is missing, so {dataset_dir} cannot be checked; {_REBUILD_HINT}")
+    try:
+        expected = json.loads(sums_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{sums_path} is not JSON ({exc}); {_REBUILD_HINT}") from exc
+    actual = _digests(dataset_dir)
+    changed = sorted(k for k in set(expected) | set(actual) if expected.get(k) != actual.get(k))
+    if changed:
+        files = ", ".join(str(dataset_dir / k) for k in changed)
+        raise DatasetError(f"{files}: corrupt or changed since the dataset was written (SHA-256 differs from "
+                           f"{sums_path}); {_REBUILD_HINT}")  # fmt: skip
 
 
 def pad_episodes(episodes, *, max_len: int | None = None) -> dict[str, np.ndarray]:
