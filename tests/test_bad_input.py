@@ -173,3 +173,15 @@ def test_a_section_that_is_not_a_mapping_is_named(values, message):
 
     with pytest.raises(ConfigError, match=message):
         dataset_config(values)
+
+
+def test_notebook_01_writes_to_an_output_root_outside_the_repository(tmp_path):
+    import papermill
+
+    from otofrl_lib.paths import repo_root
+
+    notebook = repo_root() / "notebooks" / "01_dataset.ipynb"
+    papermill.execute_notebook(str(notebook), str(tmp_path / "out.ipynb"), kernel_name="python3", progress_bar=False,
+                               parameters={"output_root": str(tmp_path / "elsewhere"),
+                                           "dataset": {"n_episodes": 4, "batch_size": 4, "n_plot_episodes": 1}})  # fmt: skip
+    assert (tmp_path / "elsewhere" / "data" / "metrics" / "dataset.json").is_file()
