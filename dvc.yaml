@@ -334,7 +334,6 @@ stages:
       - data/metrics/otofrl_uniform_sampling.json
       - data/metrics/otofrl_single_timescale.json
       - data/metrics/real_world.json
-      - data/metrics/dataset.json
       - data/metrics/offline_training.json
       - data/metrics/online_training.json
       - data/metrics/lstm_rl_training.json

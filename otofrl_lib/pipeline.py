@@ -35,9 +35,9 @@ def _baseline_seconds(name: str) -> Callable[[Path], float | None]:
     return lambda root: _read(root, f"data/metrics/{methods.slug(name)}_training.json")["train_seconds"]
 
 
-# Each training stage and how its training time is read from what it wrote; the other stages train nothing.
+# Each training stage and how its training time is read from what it wrote; the other stages train nothing
+# (the dataset stage collects in seconds, and its record of them changes at every rerun, a fresh clone's).
 TRAINING_RECORDS: dict[str, Callable[[Path], float | None]] = {
-    "dataset": lambda root: _read(root, "data/metrics/dataset.json")["collect_seconds"],
     "offline": lambda root: _read(root, "data/metrics/offline_training.json")["train_seconds"],
     "online": _online_seconds,
     **{methods.method(name).stage: _baseline_seconds(name) for name in methods.BASELINES},
