@@ -72,7 +72,8 @@ def from_replay(episode: dict, world: RecordedCrowd, time_offset: float = 0.0) -
         present = world.recording.present[t]
         ids = [str(i) for i in world.recording.ids[present]]
         frames.append(rosbag.PeopleFrame(float(time[k]), ids, world.recording.position[t][present]))
-    yaw = np.full(steps, np.arctan2(*(info["robot_goal"][0] - info["robot_position"][0])[::-1]))  # the fixed heading
+    heading = observe.frame_angle(info["robot_position"][0], info["robot_goal"][0])  # fixed: start to goal
+    yaw = np.full(steps, heading)
     return frames, rosbag.Odometry(time, info["robot_position"].copy(), yaw, info["robot_velocity"].copy())
 
 

@@ -72,7 +72,9 @@ def choose_windows(recording: Recording, n: int, cfg: SimConfig, *, seed: int, c
             half = 0.5 * crossing * np.array([np.cos(angle), np.sin(angle)])
             gap = np.linalg.norm(first - (centre - half), axis=1) - cfg.robot_radius - cfg.human_radius
             if not (gap < clearance).any():
-                starts.append(start), robot_start.append(centre - half), robot_goal.append(centre + half)
+                starts.append(start)
+                robot_start.append(centre - half)
+                robot_goal.append(centre + half)
                 break
         if len(starts) == n:
             return Windows(np.array(starts), np.array(robot_start), np.array(robot_goal))
