@@ -58,6 +58,9 @@ offline:
   # bf16 autocast: 1.6x (DT) and 2.4x (RTGP) faster updates on this CPU, same losses (README);
   # use fp32 on a CPU without bf16 matrix units.
   precision: bf16
+  # reference: the tracked DT, RTGP and ODT runs were trained so; fast computes the same functions
+  # with fewer passes over memory and draws other dropout masks (bench `train`; README).
+  implementation: reference
 
 evaluation:
   n_episodes: 500

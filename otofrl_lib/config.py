@@ -248,6 +248,9 @@ class OfflineConfig:
     precision: str = one_of("matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', or "
                             "'bf16' autocast (fp32 weights, losses and action distributions; README)", "fp32",
                             ("fp32", "bf16"))  # fmt: skip
+    implementation: str = one_of("how the DT and the RTGP compute, offline and online: 'fast' (fused projections, "
+                                 "cheaper dropout masks) or 'reference' (the equations as written); the same "
+                                 "functions, other dropout draws (README)", "fast", ("fast", "reference"))  # fmt: skip
 
 
 def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:

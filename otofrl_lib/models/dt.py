@@ -20,7 +20,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from otofrl_lib.models.dropout import drop_unscaled, scaled
 from otofrl_lib.models.standardize import Standardize
+
+
+IMPLEMENTATIONS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,7 @@ class DTConfig:
     max_timestep: int = 128  # rows of the timestep embedding; episodes have <= 100 steps (25 s)
     dropout: float = 0.1  # on embeddings, attention weights and residual branches (Chen et al.)
     v_max: float = 1.0  # speed bound of each action component, m/s (paper, Table "Hyperparameter")
+    implementation: str = "fast"  # "fast" or "reference": how dropout and attention compute (_Block)
 
     def __post_init__(self) -> None:
         for name in ("n_humans", "human_features", "act_dim", "hidden", "n_layers", "n_heads",
@@ -50,6 +55,8 @@ class DTConfig:
             raise ValueError(f"DTConfig.dropout = {self.dropout!r}: expected 0 <= dropout < 1")
         if not self.v_max > 0.0:
             raise ValueError(f"DTConfig.v_max = {self.v_max!r}: expected > 0")
+        if self.implementation not in IMPLEMENTATIONS:
+            raise ValueError(f"DTConfig.implementation = {self.implementation!r}: expected one of {IMPLEMENTATIONS}")
 
     @property
     def state_dim(self) -> int:
@@ -64,6 +71,7 @@ class _Block(nn.Module):
         super().__init__()
         self.n_heads = cfg.n_heads
         self.dropout = cfg.dropout
+        self.fast = cfg.implementation == "fast"
         self.ln_attn = nn.LayerNorm(cfg.hidden)
         self.qkv = nn.Linear(cfg.hidden, 3 * cfg.hidden)
         self.proj = nn.Linear(cfg.hidden, cfg.hidden)
@@ -84,11 +92,31 @@ class _Block(nn.Module):
         b, t, h = x.shape
         qkv = self.qkv(self.ln_attn(x)).view(b, t, 3, self.n_heads, h // self.n_heads)  # [B, T, 3, heads, H / heads]
         q, k, v = qkv.permute(2, 0, 3, 1, 4)  # each [B, heads, T, H / heads]
-        y = F.scaled_dot_product_attention(
-            q, k, v, attn_mask=allowed, dropout_p=self.dropout if self.training else 0.0
-        )  # [B, heads, T, H / heads]
+        p = self.dropout if self.training else 0.0
+        if self.fast:
+            return self._fast_rest(x, q, k, v, allowed, p)
+        y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=p)  # [B, heads, T, H / heads]
         x = x + self.resid_drop(self.proj(y.transpose(1, 2).reshape(b, t, h)))
         return x + self.mlp(self.ln_mlp(x))
+
+    def _fast_rest(self, x, q, k, v, allowed, p: float) -> torch.Tensor:
+        """The block after Q, K, V with dropout as 0/1 masks whose 1/(1 - p) sits in the weights of
+        the layer that follows the mask (``models.dropout``). With dropout on, torch's attention
+        would draw its mask with ``bernoulli_``, so the attention is written out; off, it is torch's."""
+        b, t, h = x.shape
+        keep = 1.0 / (1.0 - p)
+        if p:
+            scores = (q @ k.transpose(-1, -2)) * (q.shape[-1] ** -0.5)  # [B, heads, T, T]
+            weights = torch.softmax(scores.masked_fill(~allowed, float("-inf")), dim=-1)
+            y = drop_unscaled(weights, p) @ v  # [B, heads, T, H / heads], unscaled
+        else:
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed)  # [B, heads, T, H / heads]
+        # proj carries the attention's 1/(1 - p) and the residual dropout's.
+        out = F.linear(y.transpose(1, 2).reshape(b, t, h), *scaled(self.proj, keep**2, keep))
+        x = x + drop_unscaled(out, p)
+        first, gelu, last = self.mlp[0], self.mlp[1], self.mlp[2]
+        return x + drop_unscaled(F.linear(gelu(first(self.ln_mlp(x))), *scaled(last, keep, keep)), p)
+
 
 
 class DecisionTransformer(nn.Module):
@@ -174,13 +202,22 @@ class DecisionTransformer(nn.Module):
         tokens = torch.stack(
             (self.embed_return(r) + time, self.embed_state(s) + time, self.embed_action(a) + time), dim=2
         ).reshape(b, 3 * k, self.cfg.hidden)  # [B, 3K, H] as R̂_1, s_1, a_1, R̂_2, ...
-        x = self.embed_drop(self.embed_ln(tokens))
+        x = self._embedding_dropout(tokens)  # [B, 3K, H]
         allowed = self._attention_mask(mask)
         for block in self.blocks:
             x = block(x, allowed)
         x = self.ln_out(x).reshape(b, k, 3, self.cfg.hidden)  # [B, K, 3, H]
         # Read a_t off the state token s_t: it has seen R̂_<=t, s_<=t and a_<t, not a_t.
         return x[:, :, 1]
+
+    def _embedding_dropout(self, tokens: torch.Tensor) -> torch.Tensor:  # [B, 3K, H] -> [B, 3K, H]
+        """LayerNorm, then dropout; the fast implementation puts dropout's 1/(1 - p) into the LayerNorm's affine."""
+        p = self.cfg.dropout if self.training else 0.0
+        if self.cfg.implementation == "reference" or not p:
+            return self.embed_drop(self.embed_ln(tokens))
+        keep = 1.0 / (1.0 - p)
+        ln = self.embed_ln
+        return drop_unscaled(F.layer_norm(tokens, ln.normalized_shape, *scaled(ln, keep, keep), ln.eps), p)
 
     @torch.no_grad()
     def act(

@@ -41,6 +41,12 @@ Choices where the paper is silent
 - Padded steps' inputs are replaced by zeros before use, so even non-finite padding cannot
   reach real steps through 0 * NaN in the attention.
 - Inputs are taken as given: any normalisation of states or rewards is the caller's.
+
+Two implementations compute the blocks (``RTGPConfig.implementation``): "reference", the
+equations as written with torch's dropout, and "fast", the same function with fewer passes
+over memory (``EncoderBlock._fast``). They share every parameter, so a checkpoint loads into
+either; with dropout off they agree to float rounding (tests/test_fast_path.py), with dropout
+on they draw other masks from the same seed.
 """
 
 from __future__ import annotations
@@ -49,12 +55,15 @@ import math
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from otofrl_lib.config import ConfigError
+from otofrl_lib.models.dropout import drop_unscaled, scaled
 from otofrl_lib.sim.observe import FEATURES
 
 ROBOT_FEATURES = 6  # the robot self-state s^r leads every row of s_t (eq. (1))
+IMPLEMENTATIONS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -68,6 +77,7 @@ class RTGPConfig:
     dropout: float = 0.1  # dropout probability (attention weights, f_o and FFN outputs)
     context: int = 20  # K: the longest window forward accepts (the DT's context length)
     sort_feature: int = FEATURES.index("d_i")  # row feature the flattened s_t is ordered by (eq. (14))
+    implementation: str = "fast"  # "fast" or "reference": how the encoder blocks compute (EncoderBlock)
 
     def __post_init__(self):
         for name in ("n_humans", "human_features", "act_dim", "hidden", "n_heads", "max_timestep", "context"):
@@ -82,6 +92,8 @@ class RTGPConfig:
             raise ConfigError(f"RTGPConfig.n_heads = {self.n_heads}: must divide hidden = {self.hidden}")
         if type(self.dropout) not in (int, float) or not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"RTGPConfig.dropout = {self.dropout!r}: expected a number in [0, 1)")
+        if self.implementation not in IMPLEMENTATIONS:
+            raise ConfigError(f"RTGPConfig.implementation = {self.implementation!r}: expected one of {IMPLEMENTATIONS}")
         if type(self.sort_feature) is not int or not ROBOT_FEATURES <= self.sort_feature < self.human_features:
             raise ConfigError(
                 f"RTGPConfig.sort_feature = {self.sort_feature!r}: expected a human-feature index in "
@@ -103,13 +115,15 @@ class EncoderBlock(nn.Module):
     """One spatial or temporal encoder block, eqs. (7)-(13), attending along dim -2 of [T, L, H].
 
     T indexes independent sequences (steps for the spatial block, humans for the temporal
-    one), L the tokens attended across (humans, resp. steps).
+    one), L the tokens attended across (humans, resp. steps). ``fast`` picks the
+    implementation (``RTGPConfig.implementation``); both compute the same function.
     """
 
-    def __init__(self, hidden: int, n_heads: int, dropout: float):
+    def __init__(self, hidden: int, n_heads: int, dropout: float, fast: bool):
         super().__init__()
         self.n_heads = n_heads
         self.d_k = hidden // n_heads
+        self.fast = fast
         # Eqs. (7)-(9): Q, K and V are each an FC layer with ReLU of the block's input.
         self.f_q = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU())
         self.f_k = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU())
@@ -130,18 +144,51 @@ class EncoderBlock(nn.Module):
         ``last_only``: the output at the last token only, [T, 1, H]: keys and values still come
         from every token, but the query, the merge and the FFN run for that one token.
         """
+        if allowed is not None and last_only:
+            allowed = allowed[:, -1:]  # [T, 1, L]
+        return self._fast(f, allowed, last_only) if self.fast else self._reference(f, allowed, last_only)
+
+    def _reference(self, f: Tensor, allowed: Tensor | None, last_only: bool) -> Tensor:
+        """The block as the equations read: three projections, torch's dropout."""
         f_q = f[:, -1:] if last_only else f  # [T, L_q, H], the tokens whose output is wanted
         q = self._heads(self.f_q(f_q))  # [T, h, L_q, d_k]
         k = self._heads(self.f_k(f))  # [T, h, L, d_k]
         v = self._heads(self.f_v(f))  # [T, h, L, d_k]
         scores = q @ k.transpose(-1, -2) / math.sqrt(self.d_k)  # [T, h, L_q, L], eq. (10)
         if allowed is not None:
-            allowed = allowed[:, -1:] if last_only else allowed  # [T, L_q, L]
             scores = scores.masked_fill(~allowed[:, None], float("-inf"))  # [T, h, L_q, L]
         weights = self.dropout(torch.softmax(scores, dim=-1))  # [T, h, L_q, L]
         heads = (weights @ v).transpose(1, 2).reshape(f_q.shape)  # [T, L_q, H], eq. (11)'s [head_i]
         f_prime = self.dropout(self.f_o(heads)) + f_q  # [T, L_q, H], eqs. (11)-(12)
         return self.dropout(self.ffn(self.norm(f_prime))) + f_prime  # [T, L_q, H], eq. (13)
+
+    def _fast(self, f: Tensor, allowed: Tensor | None, last_only: bool) -> Tensor:
+        """The same block with one matrix product for Q, K and V, eq. (10)'s 1/sqrt(d_k) moved into
+        f_q (ReLU(c z) = c ReLU(z) for c > 0), and dropout as 0/1 masks whose 1/(1 - p) sits in the
+        weights of the layer that follows the mask (``models.dropout``)."""
+        hidden = f.shape[-1]
+        p = self.dropout.p if self.training else 0.0
+        keep = 1.0 / (1.0 - p)
+        f_q = f[:, -1:] if last_only else f  # [T, L_q, H]
+        w_q, b_q = scaled(self.f_q[0], self.d_k**-0.5, self.d_k**-0.5)
+        w_kv = torch.cat([self.f_k[0].weight, self.f_v[0].weight])  # [2H, H]
+        b_kv = torch.cat([self.f_k[0].bias, self.f_v[0].bias])  # [2H]
+        if last_only:
+            q = F.relu(F.linear(f_q, w_q, b_q))  # [T, 1, H]
+            k, v = F.relu(F.linear(f, w_kv, b_kv)).split(hidden, dim=-1)  # [T, L, H] each
+        else:
+            qkv = F.relu(F.linear(f, torch.cat([w_q, w_kv]), torch.cat([b_q, b_kv])))  # [T, L, 3H]
+            q, k, v = qkv.split(hidden, dim=-1)  # [T, L, H] each
+        scores = self._heads(q) @ self._heads(k).transpose(-1, -2)  # [T, h, L_q, L], eq. (10)
+        if allowed is not None:
+            scores = scores.masked_fill(~allowed[:, None], float("-inf"))  # [T, h, L_q, L]
+        weights = drop_unscaled(torch.softmax(scores, dim=-1), p)  # [T, h, L_q, L], unscaled
+        heads = (weights @ self._heads(v)).transpose(1, 2).reshape(f_q.shape)  # [T, L_q, H]
+        # f_o carries the attention's 1/(1 - p) and its own: eqs. (11)-(12).
+        f_prime = drop_unscaled(F.linear(heads, *scaled(self.f_o, keep**2, keep)), p) + f_q  # [T, L_q, H]
+        first, _, last = self.ffn
+        ffn = F.linear(F.relu(first(self.norm(f_prime))), *scaled(last, keep, keep))  # [T, L_q, H]
+        return drop_unscaled(ffn, p) + f_prime  # eq. (13)
 
 
 class RTGP(nn.Module):
@@ -150,14 +197,14 @@ class RTGP(nn.Module):
     def __init__(self, cfg: RTGPConfig):
         super().__init__()
         self.cfg = cfg
-        h = cfg.hidden
+        h, fast = cfg.hidden, cfg.implementation == "fast"
         self.f_p = nn.Sequential(nn.Linear(cfg.token_dim, h), nn.ReLU())  # eq. (6)
         self.timestep_embedding = nn.Embedding(cfg.max_timestep, h)
-        self.spatial_1 = EncoderBlock(h, cfg.n_heads, cfg.dropout)  # global spatial state encoder
-        self.temporal_1 = EncoderBlock(h, cfg.n_heads, cfg.dropout)  # local temporal state encoder
+        self.spatial_1 = EncoderBlock(h, cfg.n_heads, cfg.dropout, fast)  # global spatial state encoder
+        self.temporal_1 = EncoderBlock(h, cfg.n_heads, cfg.dropout, fast)  # local temporal state encoder
         self.fuse = nn.Sequential(nn.Linear(2 * h, h), nn.ReLU())  # merges the two parallel encoders
-        self.spatial_2 = EncoderBlock(h, cfg.n_heads, cfg.dropout)  # the further spatial transformer
-        self.temporal_2 = EncoderBlock(h, cfg.n_heads, cfg.dropout)  # the further temporal transformer
+        self.spatial_2 = EncoderBlock(h, cfg.n_heads, cfg.dropout, fast)  # the further spatial transformer
+        self.temporal_2 = EncoderBlock(h, cfg.n_heads, cfg.dropout, fast)  # the further temporal transformer
         self.state_embedding = nn.Sequential(nn.Linear(cfg.state_dim, h), nn.ReLU())  # "(65, 128)"
         self.f_r = nn.Sequential(nn.Linear(2 * h, 2 * h), nn.ReLU(), nn.Linear(2 * h, 1))  # eq. (14)
 

@@ -168,7 +168,7 @@ def save_atomic(path: Path, state: dict) -> None:
 
 # Fields that say how long, how often or with what arithmetic a run goes, not what it trains.
 NOT_IDENTITY = ("updates", "transitions", "total_steps", "rl_episodes", "eval_every", "eval_episodes",
-                "checkpoint_every", "device", "precision")  # fmt: skip
+                "checkpoint_every", "device", "precision", "implementation")  # fmt: skip
 
 
 def resume_identity(cfg, **context) -> dict:

@@ -43,7 +43,8 @@ def build_odt(off: OfflineConfig, on: OnlineConfig, sim: SimConfig) -> OnlineDec
     """The ODT with the DT baseline's trunk sizes."""
     return OnlineDecisionTransformer(DTConfig(n_humans=sim.n_humans, hidden=off.hidden, n_layers=off.dt_layers,
                                               n_heads=off.dt_heads, context=off.context, max_timestep=sim.max_steps + 1,
-                                              dropout=off.dropout, v_max=sim.v_max),
+                                              dropout=off.dropout, v_max=sim.v_max,
+                                              implementation=off.implementation),
                                      init_temperature=on.odt_init_temperature)  # fmt: skip
 
 

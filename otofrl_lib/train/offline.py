@@ -34,9 +34,11 @@ def build_models(cfg: OfflineConfig, sim: SimConfig) -> tuple[DecisionTransforme
     max_timestep = sim.max_steps + 1
     dt = DecisionTransformer(DTConfig(n_humans=sim.n_humans, hidden=cfg.hidden, n_layers=cfg.dt_layers,
                                       n_heads=cfg.dt_heads, context=cfg.context, max_timestep=max_timestep,
-                                      dropout=cfg.dropout, v_max=sim.v_max))  # fmt: skip
+                                      dropout=cfg.dropout, v_max=sim.v_max,
+                                      implementation=cfg.implementation))  # fmt: skip
     rtgp = RTGP(RTGPConfig(n_humans=sim.n_humans, hidden=cfg.hidden, n_heads=cfg.rtgp_heads,
-                           max_timestep=max_timestep, dropout=cfg.dropout, context=cfg.context))  # fmt: skip
+                           max_timestep=max_timestep, dropout=cfg.dropout, context=cfg.context,
+                           implementation=cfg.implementation))  # fmt: skip
     return dt, rtgp
 
 
