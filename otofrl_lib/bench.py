@@ -8,8 +8,9 @@ reward, goal renewal and robot-frame rotation). It says what batching buys over 
 it replaces. The reference uses ``math`` where CrowdNav uses ``np.linalg.norm``, so if
 anything it is faster than CrowdNav.
 
-``train``: DT, RTGP and CQL updates per second (DT and RTGP in fp32 and in bf16), and the DT's
-evaluation throughput.
+``train``: DT and RTGP updates per second in fp32 and in bf16, and seconds per OTOFRL online
+iteration, for both implementations (``offline.implementation``: reference and fast) timed back
+to back, with the speedups; CQL's updates per second and the DT's evaluation throughput.
 ``baselines``: decisions per second of SARL's and LSTM-RL's 81-action lookahead, batched
 against one action at a time (CrowdNav's loop), with a check that both choose alike; and
 DS-RNN's PPO in environment steps per second, collecting alone and with its updates.
@@ -21,6 +22,7 @@ timings.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -35,6 +37,8 @@ import pyrvo
 from tqdm.auto import tqdm
 
 from otofrl_lib import config
+from otofrl_lib.config import IMPLEMENTATIONS
+from otofrl_lib.paths import repo_root
 from otofrl_lib.policies.orca import OrcaPolicy
 from otofrl_lib.sim import crowd, scenarios
 
@@ -205,11 +209,14 @@ def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_step
             "per_batch_size": per_b, "reference": ref, "machine": machine}  # fmt: skip
 
 
-def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
-    """DT and RTGP training updates per second at the paper's batch 256, in fp32 and under
-    ``offline.precision`` 'bf16' (the ratio of the two measured back to back), the online RTGP
-    update on the last step of each window alike, and evaluation throughput of the DT policy on
-    the test scenarios (one batched rollout)."""
+def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500, iterations=1, offline_episodes=1000):
+    """Both implementations of the DT and the RTGP (``offline.implementation``), timed back to back:
+    updates per second at the paper's batch 256 in fp32 and bf16 (DT, RTGP offline, the RTGP's online
+    update on the last step of each window), and seconds per OTOFRL online iteration at the
+    ``online`` section's settings with its rollouts (over ``offline_episodes`` ORCA episodes as D_p).
+    Each pair starts from the same weights on the same batch, the reference first. Then the DT's
+    evaluation throughput on the test scenarios (one batched rollout) and CQL's updates per second.
+    The headline speedups (fast over reference) are at ``offline.precision``."""
     import torch
 
     from otofrl_lib.evaluate import evaluate
@@ -217,10 +224,9 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     from otofrl_lib.train import offline, online
     from otofrl_lib.train.common import autocast, make_optimizer, resolve_device
 
-    sim_cfg, off_cfg = config.sim_config(), config.offline_config()
+    params = config.load_params(repo_root() / "params.yaml")  # the pipeline's settings: paper scale, its precision
+    sim_cfg, off_cfg = config.sim_config(params["sim"]), config.offline_config(params["offline"])
     device = resolve_device(off_cfg.device, "offline")
-    dt, rtgp = offline.build_models(off_cfg, sim_cfg)
-    dt.to(device), rtgp.to(device)
     batch_size = batch_sizes[0]
     k, n = off_cfg.context, sim_cfg.n_humans
     rng = torch.Generator().manual_seed(0)
@@ -232,48 +238,96 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500):
     }  # fmt: skip
     batch = {key: v.to(device) for key, v in batch.items()}
 
-    def rtgp_last_step_loss(model, b):  # the online RTGP update (fast timescale)
-        return online.last_step_error(model, b).pow(2).mean()
+    def models(implementation: str):
+        torch.manual_seed(0)  # both implementations start from the same weights
+        dt, rtgp = offline.build_models(dataclasses.replace(off_cfg, implementation=implementation), sim_cfg)
+        return {"dt": dt.to(device), "rtgp": rtgp.to(device), "rtgp_last_step": rtgp.to(device)}
 
-    rates = {}
-    for name, model, loss_fn in (("dt", dt, offline.dt_loss), ("rtgp", rtgp, offline.rtgp_loss),
-                                 ("rtgp_last_step", rtgp, rtgp_last_step_loss)):
-        opt, sched = make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
-                                            off_cfg.warmup_updates)
-        model.train()
-        for precision in ("fp32", "bf16"):  # offline.precision, back to back on the same model
+    losses = {"dt": offline.dt_loss, "rtgp": offline.rtgp_loss,
+              "rtgp_last_step": lambda model, b: online.last_step_error(model, b).pow(2).mean()}  # fmt: skip
+    rates, speedups = {}, {}
+    bar = tqdm(total=2 * len(losses) * 2 + 2, desc="train", file=sys.stderr, leave=False)
+    for name, loss_fn in losses.items():
+        for precision in ("fp32", "bf16"):
+            for implementation in IMPLEMENTATIONS:  # the reference first
+                model = models(implementation)[name].train()
+                opt, sched = make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
+                                            off_cfg.warmup_updates)  # fmt: skip
 
-            def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched, precision=precision):
-                for _ in range(count):
-                    with autocast(device, precision):
-                        loss = loss_fn(model, batch)
-                    offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip, name)
-                if device.type == "cuda":
-                    torch.cuda.synchronize()
+                def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched, precision=precision):
+                    for _ in range(count):
+                        with autocast(device, precision):
+                            loss = loss_fn(model, batch)
+                        offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip, name)
+                    if device.type == "cuda":
+                        torch.cuda.synchronize()
 
-            timing = _timed(run, steps, warmup, min_seconds=0.0)
-            rates[f"{name}_{precision}"] = {"updates_per_s": timing["steps"] / timing["seconds"], **timing}
-        rates[f"{name}_bf16_speedup"] = rates[f"{name}_bf16"]["updates_per_s"] / rates[f"{name}_fp32"]["updates_per_s"]
-    policy = DecisionTransformerPolicy(dt.eval(), max_steps=sim_cfg.max_steps, gamma=off_cfg.gamma, target_return=1.0)
+                timing = _timed(run, steps, warmup, min_seconds=0.0)
+                rates[f"{name}_{precision}_{implementation}"] = {"updates_per_s": timing["steps"] / timing["seconds"],
+                                                                 **timing}  # fmt: skip
+                bar.update()
+            speedups[f"{name}_{precision}"] = (rates[f"{name}_{precision}_fast"]["updates_per_s"]
+                                               / rates[f"{name}_{precision}_reference"]["updates_per_s"])  # fmt: skip
+    iteration = {}
+    source = _orca_source(offline_episodes, sim_cfg, off_cfg)
+    for implementation in IMPLEMENTATIONS:
+        on_cfg = config.online_config(params["online"], batch_size=batch_size)
+        iteration[implementation] = _online_iteration_seconds(implementation, iterations, source, sim_cfg, off_cfg,
+                                                              on_cfg)  # fmt: skip
+        bar.update()
+    bar.close()
+    dt = models(off_cfg.implementation)["dt"].eval()
+    policy = DecisionTransformerPolicy(dt, max_steps=sim_cfg.max_steps, gamma=off_cfg.gamma, target_return=1.0)
     start = time.perf_counter()
     result = evaluate(policy, sim_cfg, config.eval_config(n_episodes=eval_episodes, batch_size=eval_episodes))
     seconds = time.perf_counter() - start
-    rates["cql"] = _cql_updates_per_s(steps, warmup)
+    precision = off_cfg.precision
     out = {
         "benchmark": "train", "device": str(device), "batch_size": batch_size, "torch_threads": torch.get_num_threads(),
-        "dt_updates_per_s": rates["dt_fp32"]["updates_per_s"], "rtgp_updates_per_s": rates["rtgp_fp32"]["updates_per_s"],
-        "dt_bf16_speedup": rates["dt_bf16_speedup"], "rtgp_bf16_speedup": rates["rtgp_bf16_speedup"],
-        "rtgp_last_step_bf16_updates_per_s": rates["rtgp_last_step_bf16"]["updates_per_s"],
-        "cql_updates_per_s": rates["cql"]["updates_per_s"],
-        "updates": rates, "eval_episodes": eval_episodes, "eval_seconds": seconds,
-        "eval_episodes_per_s": eval_episodes / seconds, "eval_env_steps_per_s": result.summary["transitions"] / seconds,
+        "precision": precision, "dt_speedup": speedups[f"dt_{precision}"], "rtgp_speedup": speedups[f"rtgp_{precision}"],
+        "rtgp_last_step_speedup": speedups[f"rtgp_last_step_{precision}"],
+        "online_iteration_speedup": iteration["reference"] / iteration["fast"],
+        "online_iteration_seconds": iteration, "online_iterations": iterations, "offline_episodes": offline_episodes,
+        "speedups": speedups, "updates": rates, "cql_updates_per_s": _cql_updates_per_s(steps, warmup)["updates_per_s"],
+        "eval_episodes": eval_episodes, "eval_seconds": seconds, "eval_episodes_per_s": eval_episodes / seconds,
+        "eval_env_steps_per_s": result.summary["transitions"] / seconds,
     }  # fmt: skip
-    print(f"DT   {out['dt_updates_per_s']:.2f} updates/s, RTGP {out['rtgp_updates_per_s']:.2f} updates/s "
-          f"(batch {batch_size}, {device}, fp32; bf16 {out['dt_bf16_speedup']:.2f}x and "
-          f"{out['rtgp_bf16_speedup']:.2f}x faster; online last-step RTGP in bf16 "
-          f"{out['rtgp_last_step_bf16_updates_per_s']:.2f}), CQL {out['cql_updates_per_s']:.2f} updates/s; "
-          f"evaluation {out['eval_episodes_per_s']:.1f} episodes/s")  # fmt: skip
+    print(f"{'updates/s at batch ' + str(batch_size):24} {'reference':>10} {'fast':>10} {'speedup':>8}")
+    for key, ratio in speedups.items():
+        ref, fast = rates[f"{key}_reference"]["updates_per_s"], rates[f"{key}_fast"]["updates_per_s"]
+        print(f"{key:24} {ref:>10.2f} {fast:>10.2f} {ratio:>8.2f}")
+    print(f"{'online iteration, s':24} {iteration['reference']:>10.1f} {iteration['fast']:>10.1f} "
+          f"{out['online_iteration_speedup']:>8.2f}")
+    print(f"CQL {out['cql_updates_per_s']:.2f} updates/s; DT evaluation {out['eval_episodes_per_s']:.1f} episodes/s "
+          f"({device}, {out['torch_threads']} torch threads)")  # fmt: skip
     return out
+
+
+def _orca_source(n_episodes: int, sim_cfg, off_cfg):
+    """D_p for the online iteration: ``n_episodes`` episodes of the dataset's ORCA robot, equal priorities."""
+    from otofrl_lib.data import dataset, minari_store
+    from otofrl_lib.data.windows import TrajectoryWindows
+    from otofrl_lib.replay import EpisodeSource
+
+    cfg = config.dataset_config(n_episodes=n_episodes, batch_size=min(n_episodes, 1024))
+    padded = minari_store.pad_episodes(dataset.collect(sim_cfg, cfg, progress=False), max_len=sim_cfg.max_steps + 1)
+    return EpisodeSource(TrajectoryWindows(padded, off_cfg.context, off_cfg.gamma), np.ones(n_episodes))
+
+
+def _online_iteration_seconds(implementation: str, iterations: int, source, sim_cfg, off_cfg, on) -> float:
+    """Seconds per OTOFRL online iteration (rollouts, replay, both timescales' updates), fresh models."""
+    import torch
+
+    from otofrl_lib.train import offline, online
+
+    off = dataclasses.replace(off_cfg, implementation=implementation)
+    torch.manual_seed(0)
+    dt, rtgp = offline.build_models(off, sim_cfg)
+    dt.set_state_statistics(*source.windows.state_statistics())
+    replay = online.hybrid_replay(source, on, off.context, off.gamma, sim_cfg.max_steps + 1)
+    learner = online.OtofrlLearner(dt, rtgp, on, off, target_return=1.0, max_steps=sim_cfg.max_steps)
+    run = online.finetune(learner, replay, sim_cfg, on, stop_after=iterations, progress=False)
+    return run.seconds / iterations
 
 
 def _cql_updates_per_s(steps: int, warmup: int) -> dict:
@@ -384,6 +438,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--warmup", type=int, help="untimed steps before timing (sim: 5)")
     parser.add_argument("--min-seconds", type=float, help="timed seconds aimed at per measurement (sim: 2)")
     parser.add_argument("--eval-episodes", type=int, help="test scenarios of the evaluation throughput (train: 500)")
+    parser.add_argument("--iterations", type=int, help="timed OTOFRL online iterations per implementation (train: 1)")
+    parser.add_argument("--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 1000)")
     args = parser.parse_args(argv)
     # Flags left out fall back to the benchmark's own defaults.
     result = BENCHMARKS[args.name](**{k: v for k, v in vars(args).items() if k != "name" and v is not None})

@@ -20,6 +20,9 @@ import yaml
 
 T = TypeVar("T")
 
+# How the DT and the RTGP compute (``offline.implementation``): the same functions either way.
+IMPLEMENTATIONS = ("reference", "fast")
+
 
 class ConfigError(ValueError):
     """A params.yaml value (or a keyword given in code) is missing, unknown or out of range."""
@@ -250,7 +253,7 @@ class OfflineConfig:
                             ("fp32", "bf16"))  # fmt: skip
     implementation: str = one_of("how the DT and the RTGP compute, offline and online: 'fast' (fused projections, "
                                  "cheaper dropout masks) or 'reference' (the equations as written); the same "
-                                 "functions, other dropout draws (README)", "fast", ("fast", "reference"))  # fmt: skip
+                                 "functions, other dropout draws (README)", "fast", IMPLEMENTATIONS)  # fmt: skip
 
 
 def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:

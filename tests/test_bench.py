@@ -58,13 +58,25 @@ def test_reference_env_follows_the_batched_simulator():
     np.testing.assert_allclose(ref.observation, crowd.observation(state, cfg)[0], atol=1e-4)
 
 
-def test_train_benchmark_reports_rates(capsys):
-    result = bench.main(["train", "--batch-sizes", "4", "--steps", "1", "--warmup", "0", "--eval-episodes", "6"])
-    assert result["dt_updates_per_s"] > 0 and result["rtgp_updates_per_s"] > 0 and result["cql_updates_per_s"] > 0
-    assert result["dt_bf16_speedup"] > 0 and result["updates"]["rtgp_bf16"]["steps"] == 1
-    assert result["rtgp_last_step_bf16_updates_per_s"] > 0
-    assert result["eval_episodes"] == 6 and result["eval_episodes_per_s"] > 0
-    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "train"
+def test_train_benchmark_times_both_implementations(capsys):
+    result = bench.main(["train", "--batch-sizes", "4", "--steps", "1", "--warmup", "0", "--eval-episodes", "6",
+                         "--offline-episodes", "4"])  # fmt: skip
+    cells = [f"{name}_{precision}" for name in ("dt", "rtgp", "rtgp_last_step") for precision in ("fp32", "bf16")]
+    assert set(result["speedups"]) == set(cells)
+    for cell in cells:
+        rates = [result["updates"][f"{cell}_{impl}"] for impl in ("reference", "fast")]
+        assert all(rate["steps"] == 1 and rate["updates_per_s"] > 0 for rate in rates)
+        assert result["speedups"][cell] == rates[1]["updates_per_s"] / rates[0]["updates_per_s"]
+    assert result["precision"] == "bf16"  # params.yaml's offline.precision decides the headline
+    assert result["dt_speedup"] == result["speedups"]["dt_bf16"]
+    assert result["rtgp_speedup"] == result["speedups"]["rtgp_bf16"]
+    seconds = result["online_iteration_seconds"]
+    assert seconds["reference"] > 0 and seconds["fast"] > 0 and result["online_iterations"] == 1
+    assert result["online_iteration_speedup"] == seconds["reference"] / seconds["fast"]
+    assert result["cql_updates_per_s"] > 0 and result["eval_episodes"] == 6 and result["eval_episodes_per_s"] > 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert json.loads(lines[-1])["benchmark"] == "train"
+    assert [line.split()[0] for line in lines[1:7]] == cells  # the table, one row per cell
 
 
 def test_baselines_benchmark_matches_the_one_at_a_time_reference(capsys):

@@ -20,11 +20,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from otofrl_lib.config import IMPLEMENTATIONS
 from otofrl_lib.models.dropout import drop_unscaled, scaled
 from otofrl_lib.models.standardize import Standardize
-
-
-IMPLEMENTATIONS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -88,35 +86,40 @@ class _Block(nn.Module):
         self,
         x: torch.Tensor,  # [B, T, H] tokens, T = 3K
         allowed: torch.Tensor,  # [B, 1, T, T] bool, True where query i may attend key j
-    ) -> torch.Tensor:  # [B, T, H]
+        state_tokens_only: bool = False,
+    ) -> torch.Tensor:  # [B, T, H], or [B, K, H] at the state tokens
+        """``state_tokens_only`` (fast implementation, last block): the output at the state tokens
+        alone, the only ones read; keys and values still come from every token."""
         b, t, h = x.shape
         qkv = self.qkv(self.ln_attn(x)).view(b, t, 3, self.n_heads, h // self.n_heads)  # [B, T, 3, heads, H / heads]
         q, k, v = qkv.permute(2, 0, 3, 1, 4)  # each [B, heads, T, H / heads]
         p = self.dropout if self.training else 0.0
         if self.fast:
+            if state_tokens_only:  # tokens are R̂_1, s_1, a_1, R̂_2, ...: the states sit at 1, 4, 7, ...
+                x, q, allowed = x[:, 1::3], q[:, :, 1::3], allowed[:, :, 1::3]
             return self._fast_rest(x, q, k, v, allowed, p)
         y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=p)  # [B, heads, T, H / heads]
         x = x + self.resid_drop(self.proj(y.transpose(1, 2).reshape(b, t, h)))
         return x + self.mlp(self.ln_mlp(x))
 
     def _fast_rest(self, x, q, k, v, allowed, p: float) -> torch.Tensor:
-        """The block after Q, K, V with dropout as 0/1 masks whose 1/(1 - p) sits in the weights of
-        the layer that follows the mask (``models.dropout``). With dropout on, torch's attention
-        would draw its mask with ``bernoulli_``, so the attention is written out; off, it is torch's."""
-        b, t, h = x.shape
+        """The block after Q, K, V for the T_q queries of ``q`` (x [B, T_q, H], allowed [B, 1, T_q, T]),
+        with dropout as 0/1 masks whose 1/(1 - p) sits in the weights of the layer that follows the
+        mask (``models.dropout``). With dropout on, torch's attention would draw its mask with
+        ``bernoulli_``, so the attention is written out; off, it is torch's."""
+        b, t_q, h = x.shape
         keep = 1.0 / (1.0 - p)
         if p:
-            scores = (q @ k.transpose(-1, -2)) * (q.shape[-1] ** -0.5)  # [B, heads, T, T]
+            scores = (q @ k.transpose(-1, -2)) * (q.shape[-1] ** -0.5)  # [B, heads, T_q, T]
             weights = torch.softmax(scores.masked_fill(~allowed, float("-inf")), dim=-1)
-            y = drop_unscaled(weights, p) @ v  # [B, heads, T, H / heads], unscaled
+            y = drop_unscaled(weights, p) @ v  # [B, heads, T_q, H / heads], unscaled
         else:
-            y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed)  # [B, heads, T, H / heads]
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed)  # [B, heads, T_q, H / heads]
         # proj carries the attention's 1/(1 - p) and the residual dropout's.
-        out = F.linear(y.transpose(1, 2).reshape(b, t, h), *scaled(self.proj, keep**2, keep))
-        x = x + drop_unscaled(out, p)
+        out = F.linear(y.transpose(1, 2).reshape(b, t_q, h), *scaled(self.proj, keep**2, keep))
+        x = x + drop_unscaled(out, p)  # [B, T_q, H]
         first, gelu, last = self.mlp[0], self.mlp[1], self.mlp[2]
         return x + drop_unscaled(F.linear(gelu(first(self.ln_mlp(x))), *scaled(last, keep, keep)), p)
-
 
 
 class DecisionTransformer(nn.Module):
@@ -204,10 +207,12 @@ class DecisionTransformer(nn.Module):
         ).reshape(b, 3 * k, self.cfg.hidden)  # [B, 3K, H] as R̂_1, s_1, a_1, R̂_2, ...
         x = self._embedding_dropout(tokens)  # [B, 3K, H]
         allowed = self._attention_mask(mask)
-        for block in self.blocks:
+        for block in self.blocks[:-1]:
             x = block(x, allowed)
-        x = self.ln_out(x).reshape(b, k, 3, self.cfg.hidden)  # [B, K, 3, H]
         # Read a_t off the state token s_t: it has seen R̂_<=t, s_<=t and a_<t, not a_t.
+        if self.cfg.implementation == "fast":  # the last block computes the state tokens alone
+            return self.ln_out(self.blocks[-1](x, allowed, state_tokens_only=True))  # [B, K, H]
+        x = self.ln_out(self.blocks[-1](x, allowed)).reshape(b, k, 3, self.cfg.hidden)  # [B, K, 3, H]
         return x[:, :, 1]
 
     def _embedding_dropout(self, tokens: torch.Tensor) -> torch.Tensor:  # [B, 3K, H] -> [B, 3K, H]

@@ -58,12 +58,11 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from otofrl_lib.config import ConfigError
+from otofrl_lib.config import IMPLEMENTATIONS, ConfigError
 from otofrl_lib.models.dropout import drop_unscaled, scaled
 from otofrl_lib.sim.observe import FEATURES
 
 ROBOT_FEATURES = 6  # the robot self-state s^r leads every row of s_t (eq. (1))
-IMPLEMENTATIONS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
