@@ -309,6 +309,30 @@ stages:
     plots:
       - figures/baseline_curves_ds_rnn.png:
           cache: false
+  bench_train:
+    # Both implementations of the DT and the RTGP (offline.implementation) timed back to back on the
+    # machine that runs the stage: the projected hours of the pipeline table come from here.
+    cmd: python -m otofrl_lib.bench train --out data/metrics/bench_train.json
+    deps:
+      - otofrl_lib/__init__.py
+      - otofrl_lib/bench.py
+      - otofrl_lib/config.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/paths.py
+      - otofrl_lib/replay.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/data
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - offline
+      - online
+    metrics:
+      - data/metrics/bench_train.json:
+          cache: false
   results:
     # Table II whole, the pipeline table and the trajectory figures, from the tracked metrics, training
     # records and checkpoints: nothing is trained. The README's copies of the two tables (between their
@@ -340,6 +364,7 @@ stages:
       - data/metrics/sarl_training.json
       - data/metrics/ds_rnn_training.json
       - data/metrics/cql_training.json
+      - data/metrics/bench_train.json
       - data/checkpoints/offline
       - data/checkpoints/online
       - data/checkpoints/baselines/lstm_rl.pt

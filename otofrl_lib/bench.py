@@ -31,6 +31,7 @@ import random
 import sys
 import time
 from importlib.metadata import version
+from pathlib import Path
 
 import numpy as np
 import pyrvo
@@ -209,12 +210,13 @@ def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_step
             "per_batch_size": per_b, "reference": ref, "machine": machine}  # fmt: skip
 
 
-def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500, iterations=1, offline_episodes=1000):
+def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, iterations=1, offline_episodes=10000):
     """Both implementations of the DT and the RTGP (``offline.implementation``), timed back to back:
     updates per second at the paper's batch 256 in fp32 and bf16 (DT, RTGP offline, the RTGP's online
     update on the last step of each window), and seconds per OTOFRL online iteration at the
     ``online`` section's settings with its rollouts (over ``offline_episodes`` ORCA episodes as D_p).
-    Each pair starts from the same weights on the same batch, the reference first. Then the DT's
+    Each pair starts from the same weights on the same batch, the reference first; update rates are
+    the medians of ``repeats`` pairs, speedups the medians of the pairs' ratios. Then the DT's
     evaluation throughput on the test scenarios (one batched rollout) and CQL's updates per second.
     The headline speedups (fast over reference) are at ``offline.precision``."""
     import torch
@@ -222,7 +224,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500, iterations=1
     from otofrl_lib.evaluate import evaluate
     from otofrl_lib.policies.sequence import DecisionTransformerPolicy
     from otofrl_lib.train import offline, online
-    from otofrl_lib.train.common import autocast, make_optimizer, resolve_device
+    from otofrl_lib.train.common import resolve_device
 
     params = config.load_params(repo_root() / "params.yaml")  # the pipeline's settings: paper scale, its precision
     sim_cfg, off_cfg = config.sim_config(params["sim"]), config.offline_config(params["offline"])
@@ -246,28 +248,21 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500, iterations=1
     losses = {"dt": offline.dt_loss, "rtgp": offline.rtgp_loss,
               "rtgp_last_step": lambda model, b: online.last_step_error(model, b).pow(2).mean()}  # fmt: skip
     rates, speedups = {}, {}
-    bar = tqdm(total=2 * len(losses) * 2 + 2, desc="train", file=sys.stderr, leave=False)
+    bar = tqdm(total=repeats * len(losses) * 2 * 2 + 2, desc="train", file=sys.stderr, leave=False)
     for name, loss_fn in losses.items():
         for precision in ("fp32", "bf16"):
-            for implementation in IMPLEMENTATIONS:  # the reference first
-                model = models(implementation)[name].train()
-                opt, sched = make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay,
-                                            off_cfg.warmup_updates)  # fmt: skip
-
-                def run(count, model=model, loss_fn=loss_fn, opt=opt, sched=sched, precision=precision):
-                    for _ in range(count):
-                        with autocast(device, precision):
-                            loss = loss_fn(model, batch)
-                        offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip, name)
-                    if device.type == "cuda":
-                        torch.cuda.synchronize()
-
-                timing = _timed(run, steps, warmup, min_seconds=0.0)
-                rates[f"{name}_{precision}_{implementation}"] = {"updates_per_s": timing["steps"] / timing["seconds"],
-                                                                 **timing}  # fmt: skip
-                bar.update()
-            speedups[f"{name}_{precision}"] = (rates[f"{name}_{precision}_fast"]["updates_per_s"]
-                                               / rates[f"{name}_{precision}_reference"]["updates_per_s"])  # fmt: skip
+            cell = f"{name}_{precision}"
+            runs = {implementation: [] for implementation in IMPLEMENTATIONS}
+            for _ in range(repeats):  # pairs, the reference first: a drift of the machine's speed hits both
+                for implementation in IMPLEMENTATIONS:
+                    runs[implementation].append(_updates_per_s(models(implementation)[name], loss_fn, batch, precision,
+                                                               off_cfg, device, steps, warmup))  # fmt: skip
+                    bar.update()
+            for implementation, rows in runs.items():
+                rates[f"{cell}_{implementation}"] = {"updates_per_s": float(np.median([r["updates_per_s"] for r in rows])),
+                                                     "runs": rows}  # fmt: skip
+            speedups[cell] = float(np.median([fast["updates_per_s"] / ref["updates_per_s"]
+                                              for ref, fast in zip(runs["reference"], runs["fast"])]))  # fmt: skip
     iteration = {}
     source = _orca_source(offline_episodes, sim_cfg, off_cfg)
     for implementation in IMPLEMENTATIONS:
@@ -301,6 +296,28 @@ def train(batch_sizes=(256,), steps=3, warmup=1, eval_episodes=500, iterations=1
     print(f"CQL {out['cql_updates_per_s']:.2f} updates/s; DT evaluation {out['eval_episodes_per_s']:.1f} episodes/s "
           f"({device}, {out['torch_threads']} torch threads)")  # fmt: skip
     return out
+
+
+def _updates_per_s(model, loss_fn, batch: dict, precision: str, off_cfg, device, steps: int, warmup: int) -> dict:
+    """Updates per second of ``model`` on ``batch`` under ``precision``, with the offline optimiser."""
+    import torch
+
+    from otofrl_lib.train import offline
+    from otofrl_lib.train.common import autocast, make_optimizer
+
+    model.train()
+    opt, sched = make_optimizer(model.parameters(), off_cfg.learning_rate, off_cfg.weight_decay, off_cfg.warmup_updates)
+
+    def run(count):
+        for _ in range(count):
+            with autocast(device, precision):
+                loss = loss_fn(model, batch)
+            offline.apply_update(model, opt, sched, loss, off_cfg.grad_clip, "the benchmark's loss")
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+
+    timing = _timed(run, steps, warmup, min_seconds=0.0)
+    return {"updates_per_s": timing["steps"] / timing["seconds"], **timing}
 
 
 def _orca_source(n_episodes: int, sim_cfg, off_cfg):
@@ -439,11 +456,18 @@ def main(argv=None) -> dict:
     parser.add_argument("--min-seconds", type=float, help="timed seconds aimed at per measurement (sim: 2)")
     parser.add_argument("--eval-episodes", type=int, help="test scenarios of the evaluation throughput (train: 500)")
     parser.add_argument("--iterations", type=int, help="timed OTOFRL online iterations per implementation (train: 1)")
-    parser.add_argument("--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 1000)")
+    parser.add_argument("--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 10⁴)")
+    parser.add_argument("--repeats", type=int, help="timed pairs (reference, fast) per cell (train: 3)")
+    parser.add_argument("--out", type=Path, help="also write the JSON to this file (a temporary file, then renamed)")
     args = parser.parse_args(argv)
     # Flags left out fall back to the benchmark's own defaults.
-    result = BENCHMARKS[args.name](**{k: v for k, v in vars(args).items() if k != "name" and v is not None})
+    options = {k: v for k, v in vars(args).items() if k not in ("name", "out") and v is not None}
+    if "repeats" in options and args.name != "train":
+        parser.error("--repeats applies to the train benchmark only")
+    result = BENCHMARKS[args.name](**options)
     print(json.dumps(result, sort_keys=True))
+    if args.out is not None:
+        config.write_text_atomic(args.out, json.dumps(result, sort_keys=True, indent=1) + "\n")
     return result
 
 

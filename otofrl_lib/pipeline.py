@@ -4,6 +4,14 @@ Read from ``dvc.yaml`` (stages, notebooks, outputs) and from the tracked records
 (``data/metrics/*.json``), so the README's pipeline table cannot drift from what runs. The time is
 the training loop's wall-clock time summed over resumed parts, on the machine that ran it; the
 final evaluations, a few minutes per stage, are not in it.
+
+Beside it, the time projected for ``offline.implementation: fast`` from what the ``bench_train``
+stage measured (``BENCH``, both implementations back to back on one machine): the offline loop as
+``offline.updates`` times the seconds of one fast DT and one fast RTGP update at ``offline.precision``
+(batch sampling and validation, about 1 % of the loop, left out); each online run's recorded time
+times the measured ratio of its kind of iteration, fast over reference (OTOFRL's iteration with its
+rollouts where the run updates the RTGP, the DT's update alone for the fixed-target ablation and
+ODT); the baselines, which use neither network, as recorded.
 """
 
 from __future__ import annotations
@@ -16,6 +24,12 @@ from typing import Callable
 import yaml
 
 from otofrl_lib import methods
+from otofrl_lib.config import load_params
+
+BENCH = "data/metrics/bench_train.json"
+# Online runs that never update the RTGP (the fixed-target ablation, ODT and its pre-training):
+# their iterations are DT updates and rollouts.
+DT_ONLY_RUNS = ("OTOFRL (fixed RTG)", "ODT", "odt_pretrain_seconds")
 
 
 def _read(root: Path, path: str) -> dict:
@@ -25,10 +39,15 @@ def _read(root: Path, path: str) -> dict:
     return json.loads(file.read_text())
 
 
-def _online_seconds(root: Path) -> float:
+def _online_runs(root: Path) -> dict[str, float]:
+    """Each online run's recorded seconds, ODT's pre-training as ``odt_pretrain_seconds``."""
     record = _read(root, "data/metrics/online_training.json")
-    runs = [v["seconds"] for v in record.values() if isinstance(v, dict) and "seconds" in v]
-    return sum(runs) + record["odt_pretrain_seconds"]
+    runs = {name: v["seconds"] for name, v in record.items() if isinstance(v, dict) and "seconds" in v}
+    return runs | {"odt_pretrain_seconds": record["odt_pretrain_seconds"]}
+
+
+def _online_seconds(root: Path) -> float:
+    return sum(_online_runs(root).values())
 
 
 def _baseline_seconds(name: str) -> Callable[[Path], float | None]:
@@ -48,6 +67,22 @@ def training_seconds(stage: str, root: Path) -> float | None:
     """The training time ``stage`` recorded (None: none recorded, for a run resumed from a checkpoint
     written before the clock existed); 0 for a stage that trains nothing."""
     return TRAINING_RECORDS[stage](root) if stage in TRAINING_RECORDS else 0.0
+
+
+def projected_seconds(stage: str, root: Path, implementation: str) -> float | None:
+    """Training time of ``stage`` projected for ``offline.implementation`` = ``implementation`` from the
+    benchmark (module docstring); a stage that uses neither network as recorded."""
+    bench = _read(root, BENCH)
+    precision, updates = bench["precision"], bench["updates"]
+    if stage == "offline":
+        per_update = sum(1.0 / updates[f"{name}_{precision}_{implementation}"]["updates_per_s"] for name in ("dt", "rtgp"))
+        return load_params(root / "params.yaml")["offline"]["updates"] * per_update
+    if stage == "online" and implementation == "fast":  # the recorded runs used the reference
+        seconds = bench["online_iteration_seconds"]
+        ratios = {"dt": 1.0 / bench["speedups"][f"dt_{precision}"], "otofrl": seconds["fast"] / seconds["reference"]}
+        return sum(value * ratios["dt" if name in DT_ONLY_RUNS else "otofrl"]
+                   for name, value in _online_runs(root).items())  # fmt: skip
+    return training_seconds(stage, root)
 
 
 def _outputs(stage: dict) -> list[str]:
@@ -73,14 +108,24 @@ def _hours(seconds: float | None) -> str:
 def markdown(root: Path) -> str:
     """The pipeline table in Markdown, stage by stage in dvc.yaml's order."""
     stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
-    lines = ["| Stage | Notebook | Writes | Training (h) |", "|---|---|---|---:|"]
-    total = 0.0
+    lines = ["| Stage | Notebook | Writes | Training (h) | With `fast` (h, projected) |", "|---|---|---|---:|---:|"]
+    total = fast_total = 0.0
     for name, stage in stages.items():
         notebook = re.search(r"notebooks/(\S+\.ipynb)", stage["cmd"])
-        seconds = training_seconds(name, root)
-        total += seconds or 0.0
+        seconds, fast = training_seconds(name, root), projected_seconds(name, root, "fast")
+        shown = _hours(seconds)
+        if seconds is None:  # not recorded: the benchmark's projection for the implementation that ran
+            seconds = projected_seconds(name, root, "reference")
+            shown = f"{_hours(seconds)} (projected)"
+        total, fast_total = total + seconds, fast_total + (fast or 0.0)
         options = re.search(r"-p baseline (\S+)", stage["cmd"])
         label = notebook.group(1) + (f" (`{options.group(1)}`)" if options else "") if notebook else "–"
-        lines.append(f"| `{name}` | {label} | {', '.join(_outputs(stage))} | {_hours(seconds)} |")
-    lines.append(f"| **all recorded** | | | **{total / 3600:.1f}** |")
+        lines.append(f"| `{name}` | {label} | {', '.join(_outputs(stage))} | {shown} | {_hours(fast)} |")
+    lines.append(f"| **all** | | | **{total / 3600:.1f}** | **{fast_total / 3600:.1f}** |")
+    bench = _read(root, BENCH)
+    speed = {name: bench["speedups"][f"{name}_{bench['precision']}"] for name in ("dt", "rtgp", "rtgp_last_step")}
+    lines += ["", f"Fast over reference ({BENCH}, {bench['precision']}, batch {bench['batch_size']}, "
+              f"{bench['torch_threads']} threads): DT update {speed['dt']:.2f}×, RTGP update {speed['rtgp']:.2f}×, "
+              f"RTGP last-step update {speed['rtgp_last_step']:.2f}×, OTOFRL online iteration "
+              f"{bench['online_iteration_speedup']:.2f}×."]  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -34,6 +34,12 @@ def test_sim_function_defaults_calibrate_steps():
     assert result["reference"]["steps_per_env"] >= 10
 
 
+def test_repeats_belong_to_the_train_benchmark(capsys):
+    with pytest.raises(SystemExit):
+        bench.main(["sim", "--repeats", "2"])
+    assert "--repeats applies to the train benchmark only" in capsys.readouterr().err
+
+
 def test_unknown_benchmark_names_the_allowed_ones(capsys):
     with pytest.raises(SystemExit) as exc:
         bench.main(["nope"])
@@ -58,15 +64,18 @@ def test_reference_env_follows_the_batched_simulator():
     np.testing.assert_allclose(ref.observation, crowd.observation(state, cfg)[0], atol=1e-4)
 
 
-def test_train_benchmark_times_both_implementations(capsys):
+def test_train_benchmark_times_both_implementations(capsys, tmp_path):
+    out = tmp_path / "bench" / "train.json"
     result = bench.main(["train", "--batch-sizes", "4", "--steps", "1", "--warmup", "0", "--eval-episodes", "6",
-                         "--offline-episodes", "4"])  # fmt: skip
+                         "--offline-episodes", "4", "--repeats", "2", "--out", str(out)])  # fmt: skip
+    assert json.loads(out.read_text()) == json.loads(json.dumps(result))
     cells = [f"{name}_{precision}" for name in ("dt", "rtgp", "rtgp_last_step") for precision in ("fp32", "bf16")]
     assert set(result["speedups"]) == set(cells)
     for cell in cells:
-        rates = [result["updates"][f"{cell}_{impl}"] for impl in ("reference", "fast")]
-        assert all(rate["steps"] == 1 and rate["updates_per_s"] > 0 for rate in rates)
-        assert result["speedups"][cell] == rates[1]["updates_per_s"] / rates[0]["updates_per_s"]
+        ref, fast = (result["updates"][f"{cell}_{impl}"]["runs"] for impl in ("reference", "fast"))
+        assert len(ref) == len(fast) == 2 and all(r["steps"] == 1 and r["updates_per_s"] > 0 for r in ref + fast)
+        ratios = [f["updates_per_s"] / r["updates_per_s"] for r, f in zip(ref, fast)]
+        assert result["speedups"][cell] == pytest.approx(float(np.median(ratios)))
     assert result["precision"] == "bf16"  # params.yaml's offline.precision decides the headline
     assert result["dt_speedup"] == result["speedups"]["dt_bf16"]
     assert result["rtgp_speedup"] == result["speedups"]["rtgp_bf16"]

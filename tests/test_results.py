@@ -165,3 +165,21 @@ def test_the_real_world_table_is_the_tracked_replay():
     assert (ROOT / "figures" / "table_real_world.md").read_text() == results.markdown(
         rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit, paper={},
         episodes_are=f"windows of {real_world['trajectories']}")
+
+
+def test_projected_hours_scale_each_kind_of_work_by_its_measured_ratio(tmp_path):
+    (tmp_path / "params.yaml").write_text("offline:\n  updates: 100\n")
+    metrics = tmp_path / "data" / "metrics"
+    metrics.mkdir(parents=True)
+    rates = {"dt_bf16_reference": 2.0, "dt_bf16_fast": 4.0, "rtgp_bf16_reference": 1.0, "rtgp_bf16_fast": 2.0}
+    (metrics / "bench_train.json").write_text(json.dumps({
+        "precision": "bf16", "updates": {key: {"updates_per_s": rate} for key, rate in rates.items()},
+        "speedups": {"dt_bf16": 2.0}, "online_iteration_seconds": {"reference": 60.0, "fast": 30.0}}))  # fmt: skip
+    (metrics / "online_training.json").write_text(json.dumps({
+        "OTOFRL": {"seconds": 1000.0}, "ODT": {"seconds": 400.0}, "odt_pretrain_seconds": 100.0}))  # fmt: skip
+    assert pipeline.projected_seconds("offline", tmp_path, "reference") == 100 * (1 / 2 + 1 / 1)
+    assert pipeline.projected_seconds("offline", tmp_path, "fast") == 100 * (1 / 4 + 1 / 2)
+    # OTOFRL's run by the iteration ratio; ODT and its pre-training (DT updates alone) by the DT's.
+    assert pipeline.projected_seconds("online", tmp_path, "fast") == 1000 * 30 / 60 + 400 / 2 + 100 / 2
+    assert pipeline.projected_seconds("online", tmp_path, "reference") == 1500.0  # as recorded
+    assert pipeline.projected_seconds("results", tmp_path, "fast") == 0.0  # trains nothing
