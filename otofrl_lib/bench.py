@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import json
 import math
 import os
@@ -265,8 +266,8 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
                                               for ref, fast in zip(runs["reference"], runs["fast"])]))  # fmt: skip
     iteration = {}
     source = _orca_source(offline_episodes, sim_cfg, off_cfg)
+    on_cfg = config.online_config(params["online"], batch_size=batch_size)
     for implementation in IMPLEMENTATIONS:
-        on_cfg = config.online_config(params["online"], batch_size=batch_size)
         iteration[implementation] = _online_iteration_seconds(implementation, iterations, source, sim_cfg, off_cfg,
                                                               on_cfg)  # fmt: skip
         bar.update()
@@ -462,8 +463,9 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     # Flags left out fall back to the benchmark's own defaults.
     options = {k: v for k, v in vars(args).items() if k not in ("name", "out") and v is not None}
-    if "repeats" in options and args.name != "train":
-        parser.error("--repeats applies to the train benchmark only")
+    foreign = sorted(set(options) - set(inspect.signature(BENCHMARKS[args.name]).parameters))
+    if foreign:
+        parser.error(f"{', '.join('--' + k.replace('_', '-') for k in foreign)}: not an option of the {args.name} benchmark")
     result = BENCHMARKS[args.name](**options)
     print(json.dumps(result, sort_keys=True))
     if args.out is not None:

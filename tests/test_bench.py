@@ -34,10 +34,11 @@ def test_sim_function_defaults_calibrate_steps():
     assert result["reference"]["steps_per_env"] >= 10
 
 
-def test_repeats_belong_to_the_train_benchmark(capsys):
-    with pytest.raises(SystemExit):
-        bench.main(["sim", "--repeats", "2"])
-    assert "--repeats applies to the train benchmark only" in capsys.readouterr().err
+def test_an_option_of_another_benchmark_is_refused_by_name(capsys):
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["sim", "--repeats", "2", "--eval-episodes", "3"])
+    assert exc.value.code == 2
+    assert "--eval-episodes, --repeats: not an option of the sim benchmark" in capsys.readouterr().err
 
 
 def test_unknown_benchmark_names_the_allowed_ones(capsys):

@@ -10,6 +10,12 @@ gives none of them.
 Padding is always on the LEFT: the last position of a window is the newest step. Training
 (``forward``) and acting (``act``) share that convention and one code path, so a policy
 cannot be trained on one padding and queried with another.
+
+Two implementations compute the blocks (``DTConfig.implementation``): "reference", GPT-2's
+block with torch's dropout, and "fast", the same function with cheaper dropout masks
+(``models.dropout``) and a last block that computes only the state tokens it is read at. They
+share every parameter; on the same weights and masks they agree to float rounding
+(tests/test_fast_path.py).
 """
 
 from __future__ import annotations

@@ -45,8 +45,8 @@ Choices where the paper is silent
 Two implementations compute the blocks (``RTGPConfig.implementation``): "reference", the
 equations as written with torch's dropout, and "fast", the same function with fewer passes
 over memory (``EncoderBlock._fast``). They share every parameter, so a checkpoint loads into
-either; with dropout off they agree to float rounding (tests/test_fast_path.py), with dropout
-on they draw other masks from the same seed.
+either; on the same weights and dropout masks they agree to float rounding
+(tests/test_fast_path.py); from the same seed they draw other masks.
 """
 
 from __future__ import annotations
