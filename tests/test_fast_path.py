@@ -44,6 +44,9 @@ def _inputs(seed: int = 0) -> dict[str, torch.Tensor]:
     }
 
 
+DRAW = dropout.keep_mask  # the real draw, kept before the tests patch the module's name
+
+
 class MaskTape:
     """Records the masks the fast implementation draws, then replays them, in the same order, as the
     reference's dropout (each mask scaled by 1 / (1 - p), as ``nn.Dropout`` scales)."""
@@ -66,9 +69,6 @@ class MaskTape:
             full[..., 1::3, :] = mask
             mask = full
         return x * mask / (1 - p)
-
-
-DRAW = dropout.keep_mask
 
 
 class ReplayedDropout(nn.Module):
