@@ -241,10 +241,11 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     }  # fmt: skip
     batch = {key: v.to(device) for key, v in batch.items()}
 
-    def models(implementation: str):
-        torch.manual_seed(0)  # both implementations start from the same weights
+    def fresh_model(name: str, implementation: str):
+        """The DT (``name`` "dt") or the RTGP, from the same weights for both implementations."""
+        torch.manual_seed(0)
         dt, rtgp = offline.build_models(dataclasses.replace(off_cfg, implementation=implementation), sim_cfg)
-        return {"dt": dt.to(device), "rtgp": rtgp.to(device), "rtgp_last_step": rtgp.to(device)}
+        return (dt if name == "dt" else rtgp).to(device)
 
     losses = {"dt": offline.dt_loss, "rtgp": offline.rtgp_loss,
               "rtgp_last_step": lambda model, b: online.last_step_error(model, b).pow(2).mean()}  # fmt: skip
@@ -256,7 +257,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
             runs = {implementation: [] for implementation in IMPLEMENTATIONS}
             for _ in range(repeats):  # pairs, the reference first: a drift of the machine's speed hits both
                 for implementation in IMPLEMENTATIONS:
-                    runs[implementation].append(_updates_per_s(models(implementation)[name], loss_fn, batch, precision,
+                    runs[implementation].append(_updates_per_s(fresh_model(name, implementation), loss_fn, batch, precision,
                                                                off_cfg, device, steps, warmup))  # fmt: skip
                     bar.update()
             for implementation, rows in runs.items():
@@ -272,7 +273,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
                                                               on_cfg)  # fmt: skip
         bar.update()
     bar.close()
-    dt = models(off_cfg.implementation)["dt"].eval()
+    dt = fresh_model("dt", off_cfg.implementation).eval()
     policy = DecisionTransformerPolicy(dt, max_steps=sim_cfg.max_steps, gamma=off_cfg.gamma, target_return=1.0)
     start = time.perf_counter()
     result = evaluate(policy, sim_cfg, config.eval_config(n_episodes=eval_episodes, batch_size=eval_episodes))

@@ -72,13 +72,14 @@ def training_seconds(stage: str, root: Path) -> float | None:
 def projected_seconds(stage: str, root: Path, implementation: str) -> float | None:
     """Training time of ``stage`` projected for ``offline.implementation`` = ``implementation`` from the
     benchmark (module docstring); a stage that uses neither network as recorded."""
-    bench = _read(root, BENCH)
-    precision, updates = bench["precision"], bench["updates"]
     if stage == "offline":
-        per_update = sum(1.0 / updates[f"{name}_{precision}_{implementation}"]["updates_per_s"] for name in ("dt", "rtgp"))
+        bench = _read(root, BENCH)
+        cells = [f"{name}_{bench['precision']}_{implementation}" for name in ("dt", "rtgp")]
+        per_update = sum(1.0 / bench["updates"][cell]["updates_per_s"] for cell in cells)  # one DT and one RTGP update
         return load_params(root / "params.yaml")["offline"]["updates"] * per_update
     if stage == "online" and implementation == "fast":  # the recorded runs used the reference
-        seconds = bench["online_iteration_seconds"]
+        bench = _read(root, BENCH)
+        precision, seconds = bench["precision"], bench["online_iteration_seconds"]
         ratios = {"dt": 1.0 / bench["speedups"][f"dt_{precision}"], "otofrl": seconds["fast"] / seconds["reference"]}
         return sum(value * ratios["dt" if name in DT_ONLY_RUNS else "otofrl"]
                    for name, value in _online_runs(root).items())  # fmt: skip

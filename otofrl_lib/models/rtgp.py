@@ -170,13 +170,12 @@ class EncoderBlock(nn.Module):
         keep = 1.0 / (1.0 - p)
         f_q = f[:, -1:] if last_only else f  # [T, L_q, H]
         w_q, b_q = scaled(self.f_q[0], self.d_k**-0.5, self.d_k**-0.5)
-        w_kv = torch.cat([self.f_k[0].weight, self.f_v[0].weight])  # [2H, H]
-        b_kv = torch.cat([self.f_k[0].bias, self.f_v[0].bias])  # [2H]
-        if last_only:
+        weights, biases = [self.f_k[0].weight, self.f_v[0].weight], [self.f_k[0].bias, self.f_v[0].bias]
+        if last_only:  # the query of the last token alone, K and V of every token in one product
             q = F.relu(F.linear(f_q, w_q, b_q))  # [T, 1, H]
-            k, v = F.relu(F.linear(f, w_kv, b_kv)).split(hidden, dim=-1)  # [T, L, H] each
+            k, v = F.relu(F.linear(f, torch.cat(weights), torch.cat(biases))).split(hidden, dim=-1)  # [T, L, H] each
         else:
-            qkv = F.relu(F.linear(f, torch.cat([w_q, w_kv]), torch.cat([b_q, b_kv])))  # [T, L, 3H]
+            qkv = F.relu(F.linear(f, torch.cat([w_q, *weights]), torch.cat([b_q, *biases])))  # [T, L, 3H]
             q, k, v = qkv.split(hidden, dim=-1)  # [T, L, H] each
         scores = self._heads(q) @ self._heads(k).transpose(-1, -2)  # [T, h, L_q, L], eq. (10)
         if allowed is not None:
