@@ -54,17 +54,24 @@ def _baseline_seconds(name: str) -> Callable[[Path], float | None]:
     return lambda root: _read(root, f"data/metrics/{methods.slug(name)}_training.json")["train_seconds"]
 
 
-BENCHMARK = "benchmark_"  # the dataset benchmark's stages, one per dataset (notebook 07)
+BENCHMARK = "benchmark_"  # the dataset benchmark's stages: one per dataset (notebook 07) and per online run (08)
 NOT_RUN = "not run yet"  # a benchmark stage whose record does not exist yet
 
 
 def _benchmark_seconds(stage: str, root: Path) -> float | str | None:
-    """A benchmark stage's training time: the sum over its runs (two rows of the DT family share one)."""
-    path = f"data/metrics/benchmark/{stage.removeprefix(BENCHMARK)}.json"
+    """A benchmark stage's training time, from the record it declares as its metrics in dvc.yaml: a screening's
+    sum over its runs (two rows of the DT family share one), an online run's time (ODT's pre-training with it)."""
+    metrics = yaml.safe_load((root / "dvc.yaml").read_text())["stages"][stage]["metrics"]
+    path = next(iter(metrics[0])) if isinstance(metrics[0], dict) else metrics[0]
     if not (root / path).is_file():
         return NOT_RUN
-    runs = {m["training"]["run"]: m["training"]["seconds"] for m in _read(root, path)["methods"].values()}
-    return None if None in runs.values() else sum(runs.values())
+    record = _read(root, path)
+    if "result" in record:  # an online run (notebook 08)
+        training = record["result"]["training"]
+        parts = [training["seconds"], training.get("pretrain_seconds", 0.0)]
+    else:
+        parts = list({m["training"]["run"]: m["training"]["seconds"] for m in record["methods"].values()}.values())
+    return None if None in parts else sum(parts)
 
 
 # Each training stage and how its training time is read from what it wrote; the other stages train nothing
@@ -122,29 +129,82 @@ def _hours(seconds: float | None) -> str:
     return f"{seconds / 3600:.2f}" if seconds >= 36 else f"{seconds:.0f} s"
 
 
+def _options(stage: dict) -> tuple[list[str], list[str]]:
+    """What a notebook stage runs beyond params.yaml: its baseline or benchmark dataset, and its online runs."""
+    chosen = re.findall(r"-p (?:baseline|benchmark_dataset) (\S+)", stage["cmd"])
+    runs = re.search(r"runs: \[([^\]]+)\]", stage["cmd"])
+    return chosen, [] if runs is None else [r.strip() for r in runs.group(1).split(",")]
+
+
+def _generic(text: str, stage: dict) -> str:
+    """``text`` (a stage's name or output) with its dataset and run named as placeholders, for a shared row."""
+    chosen, runs = _options(stage)
+    for value, placeholder in [(v, "<dataset>") for v in chosen] + [(r, "<run>") for r in runs]:
+        text = text.replace(value, placeholder).replace(methods.slug(value), placeholder)
+    return text
+
+
+def _rows(stages: dict) -> list[list[str]]:
+    """The table's rows as groups of stage names: the stages of one benchmark notebook (one per dataset, or per
+    online run) share a row; every other stage has its own."""
+    rows: list[list[str]] = []
+    for name, stage in stages.items():
+        notebook = re.search(r"notebooks/(\S+\.ipynb)", stage["cmd"])
+        previous = rows[-1][0] if rows else None
+        same = previous is not None and notebook and previous.startswith(BENCHMARK) and name.startswith(BENCHMARK)
+        if same and notebook.group(1) in stages[previous]["cmd"]:
+            rows[-1].append(name)
+        else:
+            rows.append([name])
+    return rows
+
+
+def _row(names: list[str], stages: dict, root: Path) -> tuple[list[str], float, float, bool]:
+    """One row's cells, its training and projected seconds (0 for what has not run), and whether any stage of it
+    has not run yet."""
+    first = stages[names[0]]
+    notebook = re.search(r"notebooks/(\S+\.ipynb)", first["cmd"])
+    times = {name: (training_seconds(name, root), projected_seconds(name, root, "fast")) for name in names}
+    ran = {name: t for name, t in times.items() if t[0] != NOT_RUN}
+    seconds = fast = 0.0
+    if not ran:
+        shown = fast_shown = NOT_RUN
+    elif len(names) == 1 and ran[names[0]][0] is None:  # not recorded: the projection for the implementation run
+        seconds, fast = projected_seconds(names[0], root, "reference"), ran[names[0]][1]
+        shown, fast_shown = f"{_hours(seconds)} (projected)", _hours(fast)
+    else:
+        recorded = [t for t in ran.values() if t[0] is not None]
+        seconds, fast = sum(t[0] for t in recorded), sum(t[1] or 0.0 for t in recorded)
+        shown, fast_shown = _hours(seconds), _hours(fast)
+        if len(ran) < len(names):
+            shown += f" ({len(ran)} of {len(names)} run)"
+    if len(names) == 1:
+        chosen, runs = _options(first)
+        label, writes = f"`{names[0]}`", _outputs(first)
+    else:
+        options = [_options(stages[name]) for name in names]
+        chosen = list(dict.fromkeys(v for c, _ in options for v in c))
+        runs = list(dict.fromkeys(r for _, rs in options for r in rs))
+        label = f"`{_generic(names[0], first)}` ×{len(names)}"
+        fullest = sorted(names, key=lambda n: -len(_outputs(stages[n])))  # the stages that write the most first
+        writes = list(dict.fromkeys(_generic(o, stages[n]) for n in fullest for o in _outputs(stages[n])))
+    shown_options = ", ".join(f"`{v}`" for v in chosen) + ("; " + ", ".join(runs) if runs else "")
+    notebook_cell = notebook.group(1) + (f" ({shown_options})" if shown_options else "") if notebook else "–"
+    return [label, notebook_cell, ", ".join(writes), shown, fast_shown], seconds, fast, len(ran) < len(names)
+
+
 def markdown(root: Path) -> str:
-    """The pipeline table in Markdown, stage by stage in dvc.yaml's order."""
+    """The pipeline table in Markdown, stage by stage in dvc.yaml's order (a benchmark notebook's stages in one
+    row)."""
     stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
     lines = ["| Stage | Notebook | Writes | Training (h) | With `fast` (h, projected) |", "|---|---|---|---:|---:|"]
     total = fast_total = 0.0
-    not_run: list[str] = []
-    for name, stage in stages.items():
-        notebook = re.search(r"notebooks/(\S+\.ipynb)", stage["cmd"])
-        seconds, fast = training_seconds(name, root), projected_seconds(name, root, "fast")
-        if seconds == NOT_RUN:
-            shown, seconds, fast = NOT_RUN, 0.0, 0.0
-            not_run.append(name)
-        elif seconds is None:  # not recorded: the benchmark's projection for the implementation that ran
-            seconds = projected_seconds(name, root, "reference")
-            shown = f"{_hours(seconds)} (projected)"
-        else:
-            shown = _hours(seconds)
-        total, fast_total = total + seconds, fast_total + (fast or 0.0)
-        options = re.search(r"-p (?:baseline|benchmark_dataset) (\S+)", stage["cmd"])
-        label = notebook.group(1) + (f" (`{options.group(1)}`)" if options else "") if notebook else "–"
-        fast_shown = NOT_RUN if name in not_run else _hours(fast)
-        lines.append(f"| `{name}` | {label} | {', '.join(_outputs(stage))} | {shown} | {fast_shown} |")
-    label = "**all stages run**" if not_run else "**all**"
+    some_not_run = False
+    for names in _rows(stages):
+        cells, seconds, fast, not_run = _row(names, stages, root)
+        total, fast_total, some_not_run = total + seconds, fast_total + fast, some_not_run or not_run
+        lines.append("| " + " | ".join(cells) + " |")
+    label = "**all stages run**" if some_not_run else "**all**"
     lines.append(f"| {label} | | | **{total / 3600:.1f}** | **{fast_total / 3600:.1f}** |")
     bench = _read(root, BENCH)
     speed = {name: bench["speedups"][f"{name}_{bench['precision']}"] for name in ("dt", "rtgp", "rtgp_last_step")}

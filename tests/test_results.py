@@ -47,7 +47,8 @@ def _metrics(name: str, events: list[int], seeds: list[int] | None = None) -> di
         "method": name,
         "summary": {"episodes": n, "success_rate": float(np.mean(event == SUCCESS)),
                     "collision_rate": float(np.mean(event == COLLISION)), "timeout_rate": float(np.mean(event == TIMEOUT)),
-                    "navigation_time": float(time[event == SUCCESS].mean()), "reward": float(ret.mean()),
+                    "navigation_time": float(time[event == SUCCESS].mean()) if SUCCESS in event else math.nan,
+                    "reward": float(ret.mean()),
                     "efficiency": 0.1},  # fmt: skip
         "transitions_consumed": 1000,
         "scenario_seeds": seeds or list(range(n)),
@@ -186,17 +187,62 @@ def test_projected_hours_scale_each_kind_of_work_by_its_measured_ratio(tmp_path)
     assert pipeline.projected_seconds("results", tmp_path, "fast") == 0.0  # trains nothing
 
 
+def _benchmark_stage(notebook: str, option: str, metrics: str) -> dict:
+    return {"cmd": f"papermill notebooks/{notebook} out.ipynb {option}", "outs": [{metrics.replace(".json", "/"): {}}],
+            "metrics": [{metrics: {"cache": False}}]}  # fmt: skip
+
+
+def _benchmark_pipeline(root):
+    """A dvc.yaml of two screening stages and two online runs, as the project's benchmark stages are declared."""
+    stages = {
+        "benchmark_orca": _benchmark_stage("07_dataset_benchmark.ipynb", "-p benchmark_dataset orca",
+                                           "data/metrics/benchmark/orca.json"),
+        "benchmark_orca_mixed": _benchmark_stage("07_dataset_benchmark.ipynb", "-p benchmark_dataset orca-mixed",
+                                                 "data/metrics/benchmark/orca_mixed.json"),
+        **{f"benchmark_online_orca_mixed_{methods.slug(run)}": _benchmark_stage(
+            "08_benchmark_online.ipynb", f'-p benchmark_dataset orca-mixed -y "runs: [{run}]"',
+            f"data/metrics/benchmark_online/orca_mixed/{methods.slug(run)}.json") for run in ("OTOFRL", "ODT")},
+    }  # fmt: skip
+    (root / "dvc.yaml").write_text(json.dumps({"stages": stages}))  # JSON is YAML
+    metrics = root / "data" / "metrics"
+    (metrics / "benchmark_online" / "orca_mixed").mkdir(parents=True)
+    (metrics / "benchmark").mkdir()
+    (metrics / "bench_train.json").write_text(json.dumps({
+        "precision": "bf16", "batch_size": 256, "torch_threads": 2, "online_iteration_speedup": 1.0,
+        "speedups": {"dt_bf16": 1.0, "rtgp_bf16": 1.0, "rtgp_last_step_bf16": 1.0}}))  # fmt: skip
+    return metrics
+
+
 def test_a_benchmark_stage_counts_each_run_once_and_says_when_it_has_not_run(tmp_path):
+    metrics = _benchmark_pipeline(tmp_path)
     assert pipeline.training_seconds("benchmark_orca_mixed", tmp_path) == pipeline.NOT_RUN
     rows = {"DT": {"run": "dt_flat", "seconds": 30.0}, "DT+RTGP": {"run": "dt_flat", "seconds": 30.0},
             "IQL": {"run": "iql", "seconds": 5.0}}  # fmt: skip
-    record = tmp_path / "data" / "metrics" / "benchmark" / "orca_mixed.json"
-    record.parent.mkdir(parents=True)
+    record = metrics / "benchmark" / "orca_mixed.json"
     record.write_text(json.dumps({"methods": {name: {"training": t} for name, t in rows.items()}}))
     assert pipeline.training_seconds("benchmark_orca_mixed", tmp_path) == 35.0
     rows["IQL"]["seconds"] = None
     record.write_text(json.dumps({"methods": {name: {"training": t} for name, t in rows.items()}}))
     assert pipeline.training_seconds("benchmark_orca_mixed", tmp_path) is None
+    # An online run's record: its time, and ODT's with its pre-training.
+    (metrics / "benchmark_online" / "orca_mixed" / "odt.json").write_text(json.dumps(
+        {"result": {"training": {"seconds": 100.0, "pretrain_seconds": 20.0}}}))  # fmt: skip
+    assert pipeline.training_seconds("benchmark_online_orca_mixed_odt", tmp_path) == 120.0
+    assert pipeline.training_seconds("benchmark_online_orca_mixed_otofrl", tmp_path) == pipeline.NOT_RUN
+
+
+def test_the_stages_of_a_benchmark_notebook_share_one_row_that_counts_those_run(tmp_path):
+    metrics = _benchmark_pipeline(tmp_path)
+    (metrics / "benchmark" / "orca.json").write_text(json.dumps(
+        {"methods": {"IQL": {"training": {"run": "iql", "seconds": 3600.0}}}}))  # fmt: skip
+    (metrics / "benchmark_online" / "orca_mixed" / "odt.json").write_text(json.dumps(
+        {"result": {"training": {"seconds": 7200.0}}}))  # fmt: skip
+    lines = pipeline.markdown(tmp_path).splitlines()
+    assert lines[2] == ("| `benchmark_<dataset>` ×2 | 07_dataset_benchmark.ipynb (`orca`, `orca-mixed`) | "
+                        "benchmark/<dataset>/, <dataset>.json | 1.00 (1 of 2 run) | 1.00 |")  # fmt: skip
+    assert lines[3] == ("| `benchmark_online_<dataset>_<run>` ×2 | 08_benchmark_online.ipynb (`orca-mixed`; OTOFRL, "
+                        "ODT) | <dataset>/<run>/, <run>.json | 2.00 (1 of 2 run) | 2.00 |")  # fmt: skip
+    assert lines[4] == "| **all stages run** | | | **3.0** | **3.0** |"
 
 
 def test_the_benchmark_table_is_the_records_of_the_stages_that_ran():
@@ -231,6 +277,24 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
     assert iql["success"][0] == 0.75 and iql["success"][1] < 0.75 < iql["success"][2] and iql["avoidance_gain"] == 1.1
     text = benchmark_table.markdown(table)
     assert "| IQL | 75.0 [" in text and ", 1.10 |" in text and "Not run yet: `orca`." in text
+    assert "*(online)*" not in text
+
+    def online(dataset, run, events, *, recorded_as=None):
+        path = benchmark_table.online_record_path(tmp_path, dataset, run)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        result = _metrics(run, events) | {"avoidance_gain": {"gain": 1.2}}
+        path.write_text(json.dumps({"dataset": dataset, "run": recorded_as or run, "result": result}))
+
+    online("orca-mixed", "ODT", [COLLISION, SUCCESS, SUCCESS, SUCCESS])  # recorded before OTOFRL: rows keep Table
+    online("orca-mixed", "OTOFRL", [SUCCESS] * 4)                        # II's order whatever ran first
+    table = benchmark_table.summary(tmp_path, ["orca-mixed"], confidence=0.95, resamples=10, seed=0)
+    assert list(table["datasets"]["orca-mixed"]["online"]) == ["OTOFRL", "ODT"]
+    text = benchmark_table.markdown(table).splitlines()
+    assert text[-4].startswith("| OTOFRL *(online)* | 100.0 [") and text[-3].startswith("| ODT *(online)* | 75.0 [")
+    assert "fine-tuned from the dataset's flat DT and RTGP" in text[-1]
+    online("orca-mixed", "ODT", [SUCCESS] * 4, recorded_as="OTOFRL")
+    with pytest.raises(ValueError, match=r"odt.json: holds the online run 'OTOFRL' from 'orca-mixed', expected 'ODT'"):
+        benchmark_table.summary(tmp_path, ["orca-mixed"], confidence=0.95, resamples=10, seed=0)
     record("orca", [("IQL", [SUCCESS] * 4, 1.0)])
     (tmp_path / "data" / "metrics" / "benchmark" / "orca.json").write_text(
         (tmp_path / "data" / "metrics" / "benchmark" / "orca_mixed.json").read_text())

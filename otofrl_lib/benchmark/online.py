@@ -4,8 +4,9 @@ Each run starts from what the dataset's screening pre-trained (``screen``: the f
 at the screening budget, in ``data/checkpoints/benchmark/<dataset>/dt_flat/``) with that dataset as
 D_p, and spends the ``online`` section's budget as Table II's online rows do (notebook 03, the same
 library functions); ODT is pre-trained on the dataset at the same budget first. Every run checkpoints
-in ``run_dir`` and resumes there. Each is tested on Table II's scenarios, U = the dataset plus its
-online transitions, with its avoidance gain against the paper's ORCA robot and its validation curve.
+in a folder of its own (``dataset_dir_of``: one DVC stage per run, each with its own output) and resumes
+there. Each is tested on Table II's scenarios, U = the dataset plus its online transitions, with its
+avoidance gain against the paper's ORCA robot and its validation curve.
 """
 
 from __future__ import annotations
@@ -15,18 +16,17 @@ from pathlib import Path
 
 from otofrl_lib import diagnostics, evaluate
 from otofrl_lib.benchmark import screen
+from otofrl_lib.benchmark.table import ONLINE_RUNS
 from otofrl_lib.config import BenchmarkConfig, EvalConfig, OfflineConfig, SimConfig, eval_config, online_variants
 from otofrl_lib.data import minari_store
 from otofrl_lib.data.windows import TrajectoryWindows
-from otofrl_lib.methods import ABLATIONS, slug
+from otofrl_lib.methods import slug
 from otofrl_lib.models.dt import DecisionTransformer
 from otofrl_lib.models.rtgp import RTGP
 from otofrl_lib.policies import OrcaPolicy
 from otofrl_lib.train import odt as odt_training
 from otofrl_lib.train import offline
 from otofrl_lib.train import online as online_training
-
-RUNS = ("OTOFRL", "ODT", *ABLATIONS)  # in the order the table needs them most, as notebook 03
 
 
 @dataclass
@@ -53,32 +53,32 @@ def pretrained(episodes: list[dict], sim: SimConfig, params: dict, bench: Benchm
     return Pretrained(dt, rtgp, target, windows, episodes[: len(windows.lengths)], cfg, int(padded["mask"].sum()))
 
 
-def finetune(start: Pretrained, sim: SimConfig, params: dict, run_dir: str | Path, test: EvalConfig,
-             reference: OrcaPolicy, *, runs: tuple[str, ...] = RUNS,
+def finetune(start: Pretrained, sim: SimConfig, params: dict, dataset_dir: str | Path, test: EvalConfig,
+             reference: OrcaPolicy, *, runs: tuple[str, ...] = ONLINE_RUNS,
              progress: bool = True) -> dict[str, dict]:  # fmt: skip
-    """Train (or resume, or find finished) each of ``runs`` from ``start``, test it on ``test``: name -> its metrics
-    (``Evaluation.to_json``), ``avoidance_gain`` and ``training`` record (seconds, transitions, validation curve)."""
-    unknown = sorted(set(runs) - set(RUNS))
+    """Train (or resume, or find finished) each of ``runs`` from ``start``, each in its folder under ``dataset_dir``
+    (``dataset_dir_of``), test it on ``test``: name -> its metrics (``Evaluation.to_json``), ``avoidance_gain`` and
+    ``training`` record (seconds, transitions, validation curve)."""
+    unknown = sorted(set(runs) - set(ONLINE_RUNS))
     if unknown:
-        raise ValueError(f"unknown online run(s) {unknown}; known: {', '.join(RUNS)}")
-    run_dir = Path(run_dir)
+        raise ValueError(f"unknown online run(s) {unknown}; known: {', '.join(ONLINE_RUNS)}")
     variants = online_variants(params.get("online"), params.get("ablations"))
     on = variants["OTOFRL"]
     validation = eval_config(split="val", n_episodes=on.eval_episodes, batch_size=on.eval_episodes)
     records = {}
     for name in runs:
-        extra = {}
+        extra, run_dir = {}, Path(dataset_dir) / slug(name)
         if name == "ODT":
             run, _, pretrain_seconds = odt_training.pretrain_and_finetune_odt(
                 start.windows, start.episodes, sim, start.config, on, eval_target=start.target_return,
-                pretrain_checkpoint=run_dir / "odt_pretraining.resume.pt", checkpoint=run_dir / "odt.resume.pt",
+                pretrain_checkpoint=run_dir / "pretraining.resume.pt", checkpoint=run_dir / "online.resume.pt",
                 validation=validation, progress=progress)  # fmt: skip
             extra = {"pretrain_seconds": pretrain_seconds}
         else:
             run = online_training.finetune_otofrl(
                 start.dt, start.rtgp, start.windows, sim, start.config, variants[name],
                 target_return=start.target_return, name=name, validation=validation,
-                checkpoint=run_dir / f"{slug(name)}.resume.pt", progress=progress)  # fmt: skip
+                checkpoint=run_dir / "online.resume.pt", progress=progress)  # fmt: skip
         evaluation = evaluate.evaluate(run.learner.evaluator(), sim, test, keep_episodes=True, progress=progress,
                                        transitions_consumed=start.transitions + run.online_transitions)  # fmt: skip
         training = {"seconds": run.seconds, "online_transitions": run.online_transitions,
@@ -88,6 +88,7 @@ def finetune(start: Pretrained, sim: SimConfig, params: dict, run_dir: str | Pat
     return records
 
 
-def run_dir_of(root: Path, dataset: str) -> Path:
-    """Where a dataset's online runs checkpoint, under the output root."""
+def dataset_dir_of(root: Path, dataset: str) -> Path:
+    """Where the online runs from ``dataset`` checkpoint, each in its ``slug(run)`` folder, under the output root."""
     return root / "data" / "checkpoints" / "benchmark_online" / slug(dataset)
+
