@@ -511,7 +511,7 @@ stages:
           cache: false
   # The benchmark's online phase (notebook 08, docs/benchmark.md): one stage per run, each fine-tuning from
   # a dataset's screening (its flat DT and RTGP) and resuming from its own checkpoint folder, tracked by
-  # git. From `sarl-expert`, whose screened DT+RTGP leads: OTOFRL, ODT and the three ablations.
+  # git. From `sarl-expert` (defined ahead of its screening, docs/benchmark.md): OTOFRL, ODT, the ablations.
   benchmark_online_sarl_expert_otofrl:
     cmd: >-
       mkdir -p data/executed &&
