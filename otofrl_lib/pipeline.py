@@ -144,53 +144,56 @@ def _generic(text: str, stage: dict) -> str:
     return text
 
 
+def _notebook(stage: dict) -> str | None:
+    found = re.search(r"notebooks/(\S+\.ipynb)", stage["cmd"])
+    return found.group(1) if found else None
+
+
 def _rows(stages: dict) -> list[list[str]]:
-    """The table's rows as groups of stage names: the stages of one benchmark notebook (one per dataset, or per
-    online run) share a row; every other stage has its own."""
+    """The table's rows as groups of stage names: consecutive benchmark stages of one notebook (one per dataset,
+    or per online run) share a row; every other stage has its own."""
     rows: list[list[str]] = []
     for name, stage in stages.items():
-        notebook = re.search(r"notebooks/(\S+\.ipynb)", stage["cmd"])
-        previous = rows[-1][0] if rows else None
-        same = previous is not None and notebook and previous.startswith(BENCHMARK) and name.startswith(BENCHMARK)
-        if same and notebook.group(1) in stages[previous]["cmd"]:
+        previous = rows[-1][0] if rows else ""
+        if (name.startswith(BENCHMARK) and previous.startswith(BENCHMARK)
+                and _notebook(stage) == _notebook(stages[previous])):  # fmt: skip
             rows[-1].append(name)
         else:
             rows.append([name])
     return rows
 
 
-def _row(names: list[str], stages: dict, root: Path) -> tuple[list[str], float, float, bool]:
-    """One row's cells, its training and projected seconds (0 for what has not run), and whether any stage of it
-    has not run yet."""
-    first = stages[names[0]]
-    notebook = re.search(r"notebooks/(\S+\.ipynb)", first["cmd"])
-    times = {name: (training_seconds(name, root), projected_seconds(name, root, "fast")) for name in names}
-    ran = {name: t for name, t in times.items() if t[0] != NOT_RUN}
-    seconds = fast = 0.0
+def _times(names: list[str], root: Path) -> tuple[str, str, float, float]:
+    """The training and projected cells of a row of stages, and their seconds (0 for what has not run)."""
+    ran = [name for name in names if training_seconds(name, root) != NOT_RUN]
     if not ran:
-        shown = fast_shown = NOT_RUN
-    elif len(names) == 1 and ran[names[0]][0] is None:  # not recorded: the projection for the implementation run
-        seconds, fast = projected_seconds(names[0], root, "reference"), ran[names[0]][1]
-        shown, fast_shown = f"{_hours(seconds)} (projected)", _hours(fast)
-    else:
-        recorded = [t for t in ran.values() if t[0] is not None]
-        seconds, fast = sum(t[0] for t in recorded), sum(t[1] or 0.0 for t in recorded)
-        shown, fast_shown = _hours(seconds), _hours(fast)
-        if len(ran) < len(names):
-            shown += f" ({len(ran)} of {len(names)} run)"
+        return NOT_RUN, NOT_RUN, 0.0, 0.0
+    recorded = [training_seconds(name, root) for name in ran]
+    fast = [projected_seconds(name, root, "fast") for name in ran]
+    suffix = ""
+    if None in recorded:  # a run resumed from a checkpoint older than the clock: the projection for what ran
+        recorded, suffix = [projected_seconds(name, root, "reference") for name in ran], " (projected)"
+    if None in recorded or None in fast:
+        return "not recorded", "not recorded", 0.0, 0.0
+    count = f" ({len(ran)} of {len(names)} run)" if len(ran) < len(names) else ""
+    return _hours(sum(recorded)) + suffix + count, _hours(sum(fast)), sum(recorded), sum(fast)
+
+
+def _row(names: list[str], stages: dict) -> list[str]:
+    """A row's first three cells: its stage (or the pattern of its stages' names), notebook with the datasets,
+    baselines or runs it is run with, and what it writes."""
+    options = [_options(stages[name]) for name in names]
+    chosen = list(dict.fromkeys(v for c, _ in options for v in c))
+    runs = list(dict.fromkeys(r for _, rs in options for r in rs))
     if len(names) == 1:
-        chosen, runs = _options(first)
-        label, writes = f"`{names[0]}`", _outputs(first)
+        label, writes = f"`{names[0]}`", _outputs(stages[names[0]])
     else:
-        options = [_options(stages[name]) for name in names]
-        chosen = list(dict.fromkeys(v for c, _ in options for v in c))
-        runs = list(dict.fromkeys(r for _, rs in options for r in rs))
-        label = f"`{_generic(names[0], first)}` ×{len(names)}"
+        label = f"`{_generic(names[0], stages[names[0]])}` ×{len(names)}"
         fullest = sorted(names, key=lambda n: -len(_outputs(stages[n])))  # the stages that write the most first
         writes = list(dict.fromkeys(_generic(o, stages[n]) for n in fullest for o in _outputs(stages[n])))
-    shown_options = ", ".join(f"`{v}`" for v in chosen) + ("; " + ", ".join(runs) if runs else "")
-    notebook_cell = notebook.group(1) + (f" ({shown_options})" if shown_options else "") if notebook else "–"
-    return [label, notebook_cell, ", ".join(writes), shown, fast_shown], seconds, fast, len(ran) < len(names)
+    shown = ", ".join(f"`{v}`" for v in chosen) + ("; " + ", ".join(runs) if runs else "")
+    notebook = _notebook(stages[names[0]])
+    return [label, "–" if notebook is None else notebook + (f" ({shown})" if shown else ""), ", ".join(writes)]
 
 
 def markdown(root: Path) -> str:
@@ -201,9 +204,10 @@ def markdown(root: Path) -> str:
     total = fast_total = 0.0
     some_not_run = False
     for names in _rows(stages):
-        cells, seconds, fast, not_run = _row(names, stages, root)
-        total, fast_total, some_not_run = total + seconds, fast_total + fast, some_not_run or not_run
-        lines.append("| " + " | ".join(cells) + " |")
+        shown, fast_shown, seconds, fast = _times(names, root)
+        total, fast_total = total + seconds, fast_total + fast
+        some_not_run = some_not_run or any(training_seconds(name, root) == NOT_RUN for name in names)
+        lines.append("| " + " | ".join(_row(names, stages) + [shown, fast_shown]) + " |")
     label = "**all stages run**" if some_not_run else "**all**"
     lines.append(f"| {label} | | | **{total / 3600:.1f}** | **{fast_total / 3600:.1f}** |")
     bench = _read(root, BENCH)

@@ -91,4 +91,3 @@ def finetune(start: Pretrained, sim: SimConfig, params: dict, dataset_dir: str |
 def dataset_dir_of(root: Path, dataset: str) -> Path:
     """Where the online runs from ``dataset`` checkpoint, each in its ``slug(run)`` folder, under the output root."""
     return root / "data" / "checkpoints" / "benchmark_online" / slug(dataset)
-
