@@ -300,3 +300,23 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
         (tmp_path / "data" / "metrics" / "benchmark" / "orca_mixed.json").read_text())
     with pytest.raises(ValueError, match="holds the benchmark of 'orca-mixed', expected 'orca'"):
         benchmark_table.summary(tmp_path, ["orca"], confidence=0.95, resamples=10, seed=0)
+
+
+def _status(readme: str) -> str:
+    """The README's status paragraph, from its heading to the next one."""
+    return readme.split("## Status\n", 1)[1].split("\n## ", 1)[0]
+
+
+def test_the_readme_status_quotes_the_tracked_records():
+    """Every number of the status paragraph, as it is written there, read back from the file it cites."""
+    status = " ".join(_status((ROOT / "README.md").read_text()).split())
+    metrics = ROOT / "data" / "metrics"
+    success = {name: 100 * json.loads((metrics / f"{name}.json").read_text())["summary"]["success_rate"]
+               for name in ("otofrl", "cql")}  # fmt: skip
+    gain = json.loads((metrics / "avoidance_gain.json").read_text())
+    orca = {g: 100 * gain["orca_success_by_gain"][g] for g in ("1.0", "0.9")}
+    quoted = [f"OTOFRL succeeds {success['otofrl']:.1f} %", f"CQL {success['cql']:.1f} %",
+              f"from {orca['1.0']:.0f} % to {orca['0.9']:.0f} %",
+              f"acts with a gain of {gain['measured_on_test']['DT']['gain']:.2f}"]  # fmt: skip
+    for text in quoted:
+        assert text in status, f"the README's status should say {text!r}, as the tracked records give"
