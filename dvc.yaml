@@ -866,6 +866,8 @@ stages:
           cache: false
       - figures/benchmark.md:
           cache: false
+      - figures/benchmark_online.png:
+          cache: false
       - figures/trajectories:
           cache: false
     metrics:

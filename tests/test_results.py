@@ -282,7 +282,8 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
     def online(dataset, run, events, *, recorded_as=None):
         path = benchmark_table.online_record_path(tmp_path, dataset, run)
         path.parent.mkdir(parents=True, exist_ok=True)
-        result = _metrics(run, events) | {"avoidance_gain": {"gain": 1.2}}
+        curve = {"transitions": [1000, 1000 + len(events)], "success_rate": [0.0, events.count(SUCCESS) / len(events)]}
+        result = _metrics(run, events) | {"avoidance_gain": {"gain": 1.2}, "training": {"validation": curve}}
         path.write_text(json.dumps({"dataset": dataset, "run": recorded_as or run, "result": result}))
 
     online("orca-mixed", "ODT", [COLLISION, SUCCESS, SUCCESS, SUCCESS])  # recorded before OTOFRL: rows keep Table
@@ -292,9 +293,14 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
     text = benchmark_table.markdown(table).splitlines()
     assert text[-4].startswith("| OTOFRL *(online)* | 100.0 [") and text[-3].startswith("| ODT *(online)* | 75.0 [")
     assert "fine-tuned from the dataset's flat DT and RTGP" in text[-1]
+    curves = benchmark_table.online_curves(tmp_path, ["orca", "orca-mixed"])
+    assert curves["orca"] == {} and list(curves["orca-mixed"]) == ["OTOFRL", "ODT"]
+    assert curves["orca-mixed"]["ODT"] == {"transitions": [1000, 1004], "success_rate": [0.0, 0.75]}
     online("orca-mixed", "ODT", [SUCCESS] * 4, recorded_as="OTOFRL")
     with pytest.raises(ValueError, match=r"odt.json: holds the online run 'OTOFRL' from 'orca-mixed', expected 'ODT'"):
         benchmark_table.summary(tmp_path, ["orca-mixed"], confidence=0.95, resamples=10, seed=0)
+    with pytest.raises(ValueError, match=r"odt.json: holds the online run 'OTOFRL'"):
+        benchmark_table.online_curves(tmp_path, ["orca-mixed"])
     record("orca", [("IQL", [SUCCESS] * 4, 1.0)])
     (tmp_path / "data" / "metrics" / "benchmark" / "orca.json").write_text(
         (tmp_path / "data" / "metrics" / "benchmark" / "orca_mixed.json").read_text())

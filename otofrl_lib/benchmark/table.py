@@ -61,9 +61,8 @@ def _cell(metrics: dict, confidence: float, resamples: int, seed: int) -> dict:
             "avoidance_gain": metrics["avoidance_gain"]["gain"]}  # fmt: skip
 
 
-def _online_cells(root: Path, dataset: str, confidence: float, resamples: int, seed: int) -> dict:
-    """The online runs from ``dataset`` whose stages have recorded them, in ``ONLINE_RUNS``' order."""
-    cells = {}
+def _online_records(root: Path, dataset: str):
+    """(run, record) of each online run from ``dataset`` whose stage has recorded it, in ``ONLINE_RUNS``' order."""
     for run in ONLINE_RUNS:
         path = online_record_path(root, dataset, run)
         if not path.is_file():
@@ -72,8 +71,18 @@ def _online_cells(root: Path, dataset: str, confidence: float, resamples: int, s
         if (record.get("dataset"), record.get("run")) != (dataset, run):
             raise ValueError(f"{path}: holds the online run {record.get('run')!r} from {record.get('dataset')!r}, "
                              f"expected {run!r} from {dataset!r}")  # fmt: skip
-        cells[run] = _cell(record["result"], confidence, resamples, seed)
-    return cells
+        yield run, record
+
+
+def _online_cells(root: Path, dataset: str, confidence: float, resamples: int, seed: int) -> dict:
+    return {run: _cell(record["result"], confidence, resamples, seed) for run, record in _online_records(root, dataset)}
+
+
+def online_curves(root: Path, datasets: list[str]) -> dict[str, dict[str, dict]]:
+    """Each dataset's recorded online runs -> its validation curve (``transitions``, counting the dataset's
+    first, and ``success_rate`` on the validation scenarios), for the figure of the online phase."""
+    return {name: {run: record["result"]["training"]["validation"] for run, record in _online_records(root, name)}
+            for name in datasets}  # fmt: skip
 
 
 def _shown(cell: dict | None) -> str:
@@ -106,7 +115,8 @@ def markdown(table: dict) -> str:
             "avoidance gain against ORCA (0.02 m). Behaviour: the dataset's own success on its training scenarios.")
     if online:
         note += (" *(online)*: fine-tuned from the dataset's flat DT and RTGP (ODT: pre-trained on it) with "
-                 "Table II's online budget (notebook 08); – not run.")
+                 "Table II's online budget (notebook 08; validation curves in figures/benchmark_online.png); "
+                 "– not run.")
     if table["not_run"]:
         note += f" Not run yet: {', '.join(f'`{n}`' for n in table['not_run'])}."
     return "\n".join(lines) + "\n" + note + "\n"
