@@ -324,10 +324,19 @@ def test_the_readme_status_quotes_the_tracked_records():
     quoted = [f"OTOFRL succeeds {success['otofrl']:.1f} %", f"CQL {success['cql']:.1f} %",
               f"from {orca['1.0']:.0f} % to {orca['0.9']:.0f} %",
               f"acts with a gain of {gain['measured_on_test']['DT']['gain']:.2f}"]  # fmt: skip
-    mixed = json.loads((metrics / "benchmark.json").read_text())["datasets"]["orca-mixed"]
-    benchmark = {method: 100 * cell["success"][0] for method, cell in mixed["methods"].items()}
-    quoted += [f"its own success {100 * mixed['behaviour']['success_rate']:.1f} %",
-               f"set encoder at {benchmark['BC (set)']:.1f} %", f"reaches {benchmark['DT+RTGP (set)']:.1f} %",
-               f"and {benchmark['DT+RTGP']:.1f} % with the paper's embedding"]  # fmt: skip
+    datasets = json.loads((metrics / "benchmark.json").read_text())["datasets"]
+    # (dataset, row, phrase): the row's success on that dataset, as the README words it; "behaviour": the dataset's own.
+    phrases = [("orca-mixed", "behaviour", "its own success {:.1f} %"),
+               ("orca-mixed", "BC (set)", "set encoder at {:.1f} %"),
+               ("orca-mixed", "DT+RTGP (set)", "reaches {:.1f} %"),
+               ("orca-mixed", "DT+RTGP", "and {:.1f} % with the paper's embedding"),
+               ("orca-noisy", "behaviour", "its own success {:.1f} %"),
+               ("orca-noisy", "DT+RTGP (set)", "is best at {:.1f} %"),
+               ("orca-noisy", "DT+RTGP", "against {:.1f} % with the paper's embedding"),
+               ("orca-noisy", "BC (set)", "and {:.1f} % for set cloning")]  # fmt: skip
+    for name, row, phrase in phrases:
+        record = datasets[name]
+        rate = record["behaviour"]["success_rate"] if row == "behaviour" else record["methods"][row]["success"][0]
+        quoted.append(phrase.format(100 * rate))
     for text in quoted:
         assert text in status, f"the README's status should say {text!r}, as the tracked records give"
