@@ -333,7 +333,7 @@ def test_the_readme_status_quotes_the_tracked_records():
                ("orca-noisy", "behaviour", "its own success {:.1f} %"),
                ("orca-noisy", "DT+RTGP (set)", "is best at {:.1f} %"),
                ("orca-noisy", "DT+RTGP", "against {:.1f} % with the paper's embedding"),
-               ("orca-noisy", "BC (set)", "and {:.1f} % for set cloning")]  # fmt: skip
+               ("orca-noisy", "BC (set)", "and {:.1f} % for set-encoder cloning")]  # fmt: skip
     for name, row, phrase in phrases:
         record = datasets[name]
         rate = record["behaviour"]["success_rate"] if row == "behaviour" else record["methods"][row]["success"][0]
