@@ -325,18 +325,27 @@ def test_the_readme_status_quotes_the_tracked_records():
               f"from {orca['1.0']:.0f} % to {orca['0.9']:.0f} %",
               f"acts with a gain of {gain['measured_on_test']['DT']['gain']:.2f}"]  # fmt: skip
     datasets = json.loads((metrics / "benchmark.json").read_text())["datasets"]
-    # (dataset, row, phrase): the row's success on that dataset, as the README words it; "behaviour": the dataset's own.
-    phrases = [("orca-mixed", "behaviour", "its own success {:.1f} %"),
-               ("orca-mixed", "BC (set)", "set encoder at {:.1f} %"),
-               ("orca-mixed", "DT+RTGP (set)", "reaches {:.1f} %"),
-               ("orca-mixed", "DT+RTGP", "and {:.1f} % with the paper's embedding"),
-               ("orca-noisy", "behaviour", "its own success {:.1f} %"),
-               ("orca-noisy", "DT+RTGP (set)", "is best at {:.1f} %"),
-               ("orca-noisy", "DT+RTGP", "against {:.1f} % with the paper's embedding"),
-               ("orca-noisy", "BC (set)", "and {:.1f} % for set-encoder cloning")]  # fmt: skip
-    for name, row, phrase in phrases:
+
+    def benchmark_success(name: str, row: str) -> float:  # "behaviour": the dataset's own success
         record = datasets[name]
         rate = record["behaviour"]["success_rate"] if row == "behaviour" else record["methods"][row]["success"][0]
-        quoted.append(phrase.format(100 * rate))
+        return 100 * rate
+
+    # (phrase as the README words it, the (dataset, row) successes it quotes in order)
+    phrases = [("`sarl-expert` (SARL with ε = 0.1, its own success {:.1f} %)", [("sarl-expert", "behaviour")]),
+               ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT (set)")]),
+               ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT+RTGP (set)")]),
+               ("the paper's DT+RTGP reaches {:.1f} % and set-encoder cloning {:.1f} %",
+                [("sarl-expert", "DT+RTGP"), ("sarl-expert", "BC (set)")]),
+               ("`orca-mixed` (ORCA at five safety spaces, its own success {:.1f} %)", [("orca-mixed", "behaviour")]),
+               ("`orca-noisy` (our best reading of the paper's dataset, its own success {:.1f} %)",
+                [("orca-noisy", "behaviour")]),
+               ("the best rows reach {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} % and {:.1f} %",
+                [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca-mixed", "DT+RTGP"),
+                 ("orca-noisy", "DT+RTGP")])]  # fmt: skip
+    quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
+    for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)")]:
+        best = max(benchmark_success(name, other) for other in datasets[name]["methods"])
+        assert benchmark_success(name, row) == best, f"the README's status calls {row!r} the best row on {name!r}"
     for text in quoted:
         assert text in status, f"the README's status should say {text!r}, as the tracked records give"
