@@ -282,7 +282,7 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
     def online(dataset, run, events, *, recorded_as=None):
         path = benchmark_table.online_record_path(tmp_path, dataset, run)
         path.parent.mkdir(parents=True, exist_ok=True)
-        curve = {"transitions": [1000, 1000 + len(events)], "success_rate": [0.0, events.count(SUCCESS) / len(events)]}
+        curve = {"transitions": [0, len(events)], "success_rate": [0.0, events.count(SUCCESS) / len(events)]}
         result = _metrics(run, events) | {"avoidance_gain": {"gain": 1.2}, "training": {"validation": curve}}
         path.write_text(json.dumps({"dataset": dataset, "run": recorded_as or run, "result": result}))
 
@@ -295,7 +295,7 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
     assert "fine-tuned from the dataset's flat DT and RTGP" in text[-1]
     curves = benchmark_table.online_curves(tmp_path, ["orca", "orca-mixed"])
     assert curves["orca"] == {} and list(curves["orca-mixed"]) == ["OTOFRL", "ODT"]
-    assert curves["orca-mixed"]["ODT"] == {"transitions": [1000, 1004], "success_rate": [0.0, 0.75]}
+    assert curves["orca-mixed"]["ODT"] == {"transitions": [0, 4], "success_rate": [0.0, 0.75]}
     online("orca-mixed", "ODT", [SUCCESS] * 4, recorded_as="OTOFRL")
     with pytest.raises(ValueError, match=r"odt.json: holds the online run 'OTOFRL' from 'orca-mixed', expected 'ODT'"):
         benchmark_table.summary(tmp_path, ["orca-mixed"], confidence=0.95, resamples=10, seed=0)
@@ -328,8 +328,10 @@ def test_the_readme_status_quotes_the_tracked_records():
 
     def benchmark_success(name: str, row: str) -> float:  # "behaviour": the dataset's own success
         record = datasets[name]
-        rate = record["behaviour"]["success_rate"] if row == "behaviour" else record["methods"][row]["success"][0]
-        return 100 * rate
+        if row == "behaviour":
+            return 100 * record["behaviour"]["success_rate"]
+        run = row.removesuffix(" (online)")  # an online row of the benchmark table
+        return 100 * (record["online"][run] if run != row else record["methods"][row])["success"][0]
 
     # (phrase as the README words it, the (dataset, row) successes it quotes in order)
     phrases = [("`sarl-expert` (SARL with ε = 0.1, its own success {:.1f} %)", [("sarl-expert", "behaviour")]),
@@ -342,7 +344,9 @@ def test_the_readme_status_quotes_the_tracked_records():
                 [("orca-noisy", "behaviour")]),
                ("the best rows reach {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} % and {:.1f} %",
                 [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca-mixed", "DT+RTGP"),
-                 ("orca-noisy", "DT+RTGP")])]  # fmt: skip
+                 ("orca-noisy", "DT+RTGP")]),
+               ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} %",
+                [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)")])]  # fmt: skip
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
     for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)")]:
         best = max(benchmark_success(name, other) for other in datasets[name]["methods"])

@@ -79,8 +79,9 @@ def _online_cells(root: Path, dataset: str, confidence: float, resamples: int, s
 
 
 def online_curves(root: Path, datasets: list[str]) -> dict[str, dict[str, dict]]:
-    """Each dataset's recorded online runs -> its validation curve (``transitions``, counting the dataset's
-    first, and ``success_rate`` on the validation scenarios), for the figure of the online phase."""
+    """Each dataset's recorded online runs -> its validation curve (``transitions``: the online ones, from 0
+    where pre-training on the dataset ended; ``success_rate`` on the validation scenarios), for the figure
+    of the online phase."""
     return {name: {run: record["result"]["training"]["validation"] for run, record in _online_records(root, name)}
             for name in datasets}  # fmt: skip
 
