@@ -225,7 +225,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     from otofrl_lib.evaluate import evaluate
     from otofrl_lib.policies.sequence import DecisionTransformerPolicy
     from otofrl_lib.train import offline, online
-    from otofrl_lib.train.common import resolve_device
+    from otofrl_lib.train.common import cpu_multiplies_bf16, resolve_device
 
     params = config.load_params(repo_root() / "params.yaml")  # the pipeline's settings: paper scale, its precision
     sim_cfg, off_cfg = config.sim_config(params["sim"]), config.offline_config(params["offline"])
@@ -281,6 +281,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     precision = off_cfg.precision
     out = {
         "benchmark": "train", "device": str(device), "batch_size": batch_size, "torch_threads": torch.get_num_threads(),
+        "bf16_native": device.type != "cpu" or cpu_multiplies_bf16(),
         "precision": precision, "dt_speedup": speedups[f"dt_{precision}"], "rtgp_speedup": speedups[f"rtgp_{precision}"],
         "rtgp_last_step_speedup": speedups[f"rtgp_last_step_{precision}"],
         "online_iteration_speedup": iteration["reference"] / iteration["fast"],
@@ -296,7 +297,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     print(f"{'online iteration, s':24} {iteration['reference']:>10.1f} {iteration['fast']:>10.1f} "
           f"{out['online_iteration_speedup']:>8.2f}")
     print(f"CQL {out['cql_updates_per_s']:.2f} updates/s; DT evaluation {out['eval_episodes_per_s']:.1f} episodes/s "
-          f"({device}, {out['torch_threads']} torch threads)")  # fmt: skip
+          f"({device}, {out['torch_threads']} torch threads, native bf16 matrix products: {out['bf16_native']})")  # fmt: skip
     return out
 
 

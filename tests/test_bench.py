@@ -8,6 +8,7 @@ import pytest
 from otofrl_lib import bench, config
 from otofrl_lib.policies.orca import OrcaPolicy
 from otofrl_lib.sim import crowd, scenarios
+from otofrl_lib.train.common import cpu_multiplies_bf16
 
 TINY = ["--batch-sizes", "1", "4", "--steps", "3", "--warmup", "1", "--reference-envs", "2", "--reference-steps", "3"]
 
@@ -78,6 +79,7 @@ def test_train_benchmark_times_both_implementations(capsys, tmp_path):
         ratios = [f["updates_per_s"] / r["updates_per_s"] for r, f in zip(ref, fast)]
         assert result["speedups"][cell] == pytest.approx(float(np.median(ratios)))
     assert result["precision"] == "bf16"  # params.yaml's offline.precision decides the headline
+    assert result["bf16_native"] == cpu_multiplies_bf16()  # why bf16 may be the slower arithmetic here
     assert result["dt_speedup"] == result["speedups"]["dt_bf16"]
     assert result["rtgp_speedup"] == result["speedups"]["rtgp_bf16"]
     seconds = result["online_iteration_seconds"]

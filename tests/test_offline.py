@@ -1,5 +1,7 @@
 """Windows, the DT policy and offline pre-training: resume, refusal, learning on tiny data."""
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -9,7 +11,7 @@ from otofrl_lib.data import dataset, minari_store
 from otofrl_lib.data.windows import TrajectoryWindows, returns_to_go
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
-from otofrl_lib.train import offline
+from otofrl_lib.train import common, offline
 from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
@@ -109,6 +111,23 @@ def test_bf16_updates_track_fp32_and_resume_across_precisions(padded, tmp_path):
 def test_unknown_precision_is_refused_with_the_allowed_values():
     with pytest.raises(ValueError, match="precision.*fp32.*bf16"):
         offline_config(precision="fp16")
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_bf16_on_a_cpu_without_bf16_matrix_units_warns_once_and_names_the_key(native, monkeypatch):
+    monkeypatch.setattr(common, "cpu_multiplies_bf16", lambda: native)
+    cpu = torch.device("cpu")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")  # Python's own filter: once per calling line
+        for _ in range(3):
+            with common.autocast(cpu, "bf16"):
+                y = torch.ones(2, 2) @ torch.ones(2, 2)
+        with common.autocast(cpu, "fp32"):
+            torch.ones(2, 2) @ torch.ones(2, 2)
+    assert y.dtype == torch.bfloat16  # slow or not, the arithmetic is the same
+    messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert len(messages) == (0 if native else 1)
+    assert all("offline.precision" in m and "'fp32'" in m for m in messages)
 
 
 def test_state_statistics_cover_the_real_steps_and_centre_constant_features(padded, tmp_path):

@@ -26,6 +26,7 @@ import os
 import pickle
 import tempfile
 import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
@@ -56,10 +57,23 @@ def resolve_device(name: str, section: str) -> torch.device:
     return torch.device(name)
 
 
+def cpu_multiplies_bf16() -> bool:
+    """Whether torch sends this CPU's bfloat16 matrix products to oneDNN (AVX-512 or AMX). Elsewhere (an AVX2
+    CPU, say) it falls back to a scalar loop, much slower than fp32 (``bf16_native`` in the record of
+    ``python -m otofrl_lib.bench train``)."""
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
 def autocast(device: torch.device, precision: str):
     """The forward passes of an update under ``precision``: 'bf16' runs matrix products in bfloat16, 'fp32'
     changes nothing. Weights, gradients and optimiser states stay fp32, and so do the losses: a bf16
-    prediction meets an fp32 target, and type promotion makes the error fp32."""
+    prediction meets an fp32 target, and type promotion makes the error fp32. On a CPU without bfloat16
+    matrix instructions, 'bf16' is correct but slow, and a warning says so (once per caller)."""
+    if precision == "bf16" and device.type == "cpu" and not cpu_multiplies_bf16():
+        warnings.warn("offline.precision = 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
+                      "bf16 matrices in a scalar loop here, much slower than 'fp32' (python -m otofrl_lib.bench "
+                      "train). A run resumes across precisions, so 'fp32' can take over an interrupted run.",
+                      RuntimeWarning, stacklevel=2)  # fmt: skip
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
 
 
