@@ -342,13 +342,15 @@ def test_the_readme_status_quotes_the_tracked_records():
                ("`orca-mixed` (ORCA at five safety spaces, its own success {:.1f} %)", [("orca-mixed", "behaviour")]),
                ("`orca-noisy` (our best reading of the paper's dataset, its own success {:.1f} %)",
                 [("orca-noisy", "behaviour")]),
-               ("the best rows reach {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} % and {:.1f} %",
-                [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca-mixed", "DT+RTGP"),
-                 ("orca-noisy", "DT+RTGP")]),
+               ("and `orca` (the paper's, {:.1f} %)", [("orca", "behaviour")]),
+               ("best rows reach {:.1f} %, {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} %, {:.1f} % and {:.1f} %",
+                [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca", "DT+RTGP (set)"),
+                 ("orca-mixed", "DT+RTGP"), ("orca-noisy", "DT+RTGP"), ("orca", "DT+RTGP")]),
                ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} %",
                 [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)")])]  # fmt: skip
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
-    for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)")]:
+    for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"),
+                      ("orca", "DT+RTGP (set)")]:
         best = max(benchmark_success(name, other) for other in datasets[name]["methods"])
         assert benchmark_success(name, row) == best, f"the README's status calls {row!r} the best row on {name!r}"
     for text in quoted:
