@@ -762,6 +762,106 @@ stages:
     plots:
       - figures/benchmark_online/sarl_expert/otofrl_single_timescale.png:
           cache: false
+  benchmark_online_orca_mixed_otofrl:
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/08_benchmark_online.ipynb
+      data/executed/08_benchmark_online_orca_mixed_otofrl.ipynb -f params.yaml -p output_root .
+      -p benchmark_dataset orca-mixed -y "runs: [OTOFRL]"
+    deps:
+      - notebooks/08_benchmark_online.ipynb
+      - data/minari/otofrl/circle-crossing-orca-mixed-v0
+      - data/checkpoints/benchmark/orca_mixed/dt_flat
+      - otofrl_lib/__init__.py
+      - otofrl_lib/benchmark/__init__.py
+      - otofrl_lib/benchmark/datasets.py
+      - otofrl_lib/benchmark/online.py
+      - otofrl_lib/benchmark/screen.py
+      - otofrl_lib/benchmark/table.py
+      - otofrl_lib/config.py
+      - otofrl_lib/diagnostics.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/methods.py
+      - otofrl_lib/paths.py
+      - otofrl_lib/replay.py
+      - otofrl_lib/results.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/data
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - dataset
+      - datasets.orca-mixed
+      - benchmark
+      - offline
+      - online
+      - ablations
+      - evaluation
+    outs:
+      - data/checkpoints/benchmark_online/orca_mixed/otofrl:
+          persist: true
+          cache: false
+      - data/executed/08_benchmark_online_orca_mixed_otofrl.ipynb:
+          cache: false
+    metrics:
+      - data/metrics/benchmark_online/orca_mixed/otofrl.json:
+          cache: false
+    plots:
+      - figures/benchmark_online/orca_mixed/otofrl.png:
+          cache: false
+  benchmark_online_orca_mixed_odt:
+    cmd: >-
+      mkdir -p data/executed &&
+      papermill --kernel otofrl --cwd . notebooks/08_benchmark_online.ipynb
+      data/executed/08_benchmark_online_orca_mixed_odt.ipynb -f params.yaml -p output_root .
+      -p benchmark_dataset orca-mixed -y "runs: [ODT]"
+    deps:
+      - notebooks/08_benchmark_online.ipynb
+      - data/minari/otofrl/circle-crossing-orca-mixed-v0
+      - data/checkpoints/benchmark/orca_mixed/dt_flat
+      - otofrl_lib/__init__.py
+      - otofrl_lib/benchmark/__init__.py
+      - otofrl_lib/benchmark/datasets.py
+      - otofrl_lib/benchmark/online.py
+      - otofrl_lib/benchmark/screen.py
+      - otofrl_lib/benchmark/table.py
+      - otofrl_lib/config.py
+      - otofrl_lib/diagnostics.py
+      - otofrl_lib/evaluate.py
+      - otofrl_lib/methods.py
+      - otofrl_lib/paths.py
+      - otofrl_lib/replay.py
+      - otofrl_lib/results.py
+      - otofrl_lib/rollout.py
+      - otofrl_lib/sim
+      - otofrl_lib/policies
+      - otofrl_lib/data
+      - otofrl_lib/models
+      - otofrl_lib/train
+    params:
+      - sim
+      - dataset
+      - datasets.orca-mixed
+      - benchmark
+      - offline
+      - online
+      - ablations
+      - evaluation
+    outs:
+      - data/checkpoints/benchmark_online/orca_mixed/odt:
+          persist: true
+          cache: false
+      - data/executed/08_benchmark_online_orca_mixed_odt.ipynb:
+          cache: false
+    metrics:
+      - data/metrics/benchmark_online/orca_mixed/odt.json:
+          cache: false
+    plots:
+      - figures/benchmark_online/orca_mixed/odt.png:
+          cache: false
   bench_train:
     # Both implementations of the DT and the RTGP (offline.implementation) timed back to back on the
     # machine that runs the stage: the projected hours of the pipeline table come from here.
