@@ -211,7 +211,8 @@ def test_online_checkpoint_of_another_config_or_other_weights_is_refused(windows
 
 
 def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulator(windows, tmp_path):
-    cfg = online_config(transitions=100, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
+    # A budget one iteration leaves unfinished: only an unfinished run rebuilds D_o.
+    cfg = online_config(transitions=10_000, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
                         rtgp_updates_per_iteration=1)  # fmt: skip
     path = tmp_path / "run.pt"
 
@@ -229,6 +230,26 @@ def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulat
     assert saved["online_digests"] == [episode_digest(ep) for ep in replay.online.episodes]
     with pytest.raises(CheckpointError, match="run.pt: the replay memory cannot be rebuilt: 4 of 4 episodes"):
         go(sim_config(human_v_pref=0.9))
+
+
+def test_a_finished_run_is_returned_without_rebuilding_d_o(windows, tmp_path):
+    """Only training reads D_o, so a finished run loads where the simulator replays D_o otherwise (another
+    kind of CPU, here another sim config), which the test above refuses for an unfinished one."""
+    cfg = online_config(transitions=60, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
+                        rtgp_updates_per_iteration=1)  # fmt: skip
+
+    def go(sim):
+        dt, rtgp = fresh_models()
+        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
+                                      OFF.gamma, HORIZON)  # fmt: skip
+        learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=sim.max_steps)
+        return online.finetune(learner, replay, sim, cfg, checkpoint=tmp_path / "run.pt", progress=False), replay
+
+    (done, _), (again, replay) = go(SIM), go(sim_config(human_v_pref=0.9))
+    assert again.online_transitions == done.online_transitions >= cfg.transitions and again.history == done.history
+    for a, b in zip(again.learner.dt.state_dict().values(), done.learner.dt.state_dict().values()):
+        assert torch.equal(a, b)
+    assert len(replay.online.episodes) == 0  # D_o was not rebuilt
 
 
 def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp_path):

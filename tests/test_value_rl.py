@@ -200,3 +200,12 @@ def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, st
         assert torch.equal(a, b)
     with pytest.raises(CheckpointError, match="method: checkpoint 'SARL' vs config 'LSTM-RL'"):
         value_rl.train_value_rl("LSTM-RL", SIM, cfg, checkpoint=path, progress=False)
+    # Only training reads the memory: the finished run loads where the simulator replays it otherwise
+    # (another kind of CPU; here digests that no replay gives).
+    state = torch.load(path, weights_only=False)
+    state["memory"]["episodes"]["digests"] = ["another CPU"] * len(state["memory"]["episodes"]["digests"])
+    torch.save(state, path)
+    finished = value_rl.train_value_rl("SARL", SIM, cfg, checkpoint=path, progress=False)
+    assert finished.history == whole.history
+    for a, b in zip(finished.model.parameters(), whole.model.parameters()):
+        assert torch.equal(a, b)

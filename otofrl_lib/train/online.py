@@ -224,7 +224,7 @@ def finetune(
     ``validation``: scenarios of the learning curve, measured before the first iteration,
     every ``eval_every`` iterations and at the end; None skips it.
     ``checkpoint``: a file that holds the loop's whole state (learner with its optimisers,
-    D_o as seeds and actions, replayed on resume, every priority error, counters, random
+    D_o as seeds and actions, replayed when an unfinished run resumes, every priority error, counters, random
     states, curves), written every
     ``checkpoint_every`` iterations and at the end; a run that finds it goes on from there,
     and one that finds a finished run returns it without training. It is refused, naming
@@ -241,8 +241,9 @@ def finetune(
         state = resume.load(rng)
         if state is not None:
             learner.load_training_state(state["learner"])
-            replay.load_state_dict(_expand_replay(state["replay"], sim, resume.path))
             history, loop = with_validation_curve(state["history"], "iteration"), state["loop"]
+            if loop["online"] < cfg.transitions:  # only training reads D_o: a finished run is tested without it
+                replay.load_state_dict(_expand_replay(state["replay"], sim, resume.path))
         elif validation is not None:
             record_validation(history["validation"], learner.evaluator(), sim, validation, 0, 0)
         clock = TrainClock(loop["seconds"])

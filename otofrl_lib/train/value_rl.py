@@ -196,7 +196,8 @@ def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validatio
         if state is not None:
             value.load_state_dict(state["value"]), target.load_state_dict(state["target"])
             opt.load_state_dict(state["opt"])
-            memory.load_state_dict(state["memory"], sim, resume.path)
+            if state["done"] < cfg.rl_episodes:  # only training reads the memory: a finished run is tested without it
+                memory.load_state_dict(state["memory"], sim, resume.path)
             history, done, consumed, clock = state["history"], state["done"], state["consumed"], TrainClock(state["seconds"])
 
         def save():
