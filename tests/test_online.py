@@ -29,12 +29,13 @@ def fresh_models(seed=0):
     return offline.build_models(OFF, SIM)
 
 
-def run(windows, cfg, validation=None, models=None):
+def run(windows, cfg, validation=None, models=None, *, sim=SIM, checkpoint=None, stop_after=None):
     dt, rtgp = models or fresh_models()
     replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
                                   OFF.gamma, HORIZON)  # fmt: skip
-    learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=SIM.max_steps)
-    return online.finetune(learner, replay, SIM, cfg, validation=validation, progress=False), replay
+    learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=sim.max_steps)
+    return online.finetune(learner, replay, sim, cfg, validation=validation, checkpoint=checkpoint,
+                           stop_after=stop_after, progress=False), replay  # fmt: skip
 
 
 def test_fast_and_slow_update_counts_follow_the_parameters(windows):
@@ -215,21 +216,12 @@ def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulat
     cfg = online_config(transitions=10_000, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
                         rtgp_updates_per_iteration=1)  # fmt: skip
     path = tmp_path / "run.pt"
-
-    def go(sim):
-        dt, rtgp = fresh_models()
-        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
-                                      OFF.gamma, HORIZON)  # fmt: skip
-        learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=sim.max_steps)
-        online.finetune(learner, replay, sim, cfg, checkpoint=path, stop_after=1, progress=False)
-        return replay
-
-    replay = go(SIM)
+    _, replay = run(windows, cfg, checkpoint=path, stop_after=1)
     saved = torch.load(path, weights_only=False)["replay"]
     assert "online_episodes" not in saved and len(saved["online_seeds"]) == 4
     assert saved["online_digests"] == [episode_digest(ep) for ep in replay.online.episodes]
     with pytest.raises(CheckpointError, match="run.pt: the replay memory cannot be rebuilt: 4 of 4 episodes"):
-        go(sim_config(human_v_pref=0.9))
+        run(windows, cfg, sim=sim_config(human_v_pref=0.9), checkpoint=path, stop_after=1)
 
 
 def test_a_finished_run_is_returned_without_rebuilding_d_o(windows, tmp_path):
@@ -237,18 +229,10 @@ def test_a_finished_run_is_returned_without_rebuilding_d_o(windows, tmp_path):
     kind of CPU, here another sim config), which the test above refuses for an unfinished one."""
     cfg = online_config(transitions=60, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
                         rtgp_updates_per_iteration=1)  # fmt: skip
-
-    def go(sim):
-        dt, rtgp = fresh_models()
-        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
-                                      OFF.gamma, HORIZON)  # fmt: skip
-        learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=sim.max_steps)
-        return online.finetune(learner, replay, sim, cfg, checkpoint=tmp_path / "run.pt", progress=False), replay
-
-    (done, _), (again, replay) = go(SIM), go(sim_config(human_v_pref=0.9))
+    done, _ = run(windows, cfg, checkpoint=tmp_path / "run.pt")
+    again, replay = run(windows, cfg, sim=sim_config(human_v_pref=0.9), checkpoint=tmp_path / "run.pt")
     assert again.online_transitions == done.online_transitions >= cfg.transitions and again.history == done.history
-    for a, b in zip(again.learner.dt.state_dict().values(), done.learner.dt.state_dict().values()):
-        assert torch.equal(a, b)
+    assert torch.equal(_all_weights(again.learner), _all_weights(done.learner))
     assert len(replay.online.episodes) == 0  # D_o was not rebuilt
 
 

@@ -20,6 +20,7 @@ A trainer keeps only its algorithm; this module gives each of them
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import inspect
 import os
@@ -57,6 +58,7 @@ def resolve_device(name: str, section: str) -> torch.device:
     return torch.device(name)
 
 
+@functools.cache  # the CPU does not change within a process; autocast asks at every update
 def cpu_multiplies_bf16() -> bool:
     """Whether torch sends this CPU's bfloat16 matrix products to oneDNN (AVX-512 or AMX). Elsewhere (an AVX2
     CPU, say) it falls back to a scalar loop, much slower than fp32 (``bf16_native`` in the record of
