@@ -4,6 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 KERNEL := otofrl
 STAMP  := $(VENV)/.installed
+SPEC   := $(VENV)/share/jupyter/kernels/$(KERNEL)/kernel.json
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 export MPLBACKEND := Agg
 
@@ -14,10 +15,14 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (otofrl .venv)"
 	touch $(STAMP)
 
-setup: $(STAMP)
+# The kernel switches numpy's AVX-512 kernels off before a notebook's first `import numpy` (otofrl_lib/cpu.py).
+$(SPEC): $(STAMP) otofrl_lib/cpu.py
+	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (otofrl .venv)" \
+	  --env NPY_DISABLE_CPU_FEATURES "$$($(PY) -c 'from otofrl_lib import cpu; print(*cpu.AVX512_TARGETS)')"
+
+setup: $(SPEC)
 
 # Rebuild every table and figure at paper scale (params.yaml).
 repro: setup

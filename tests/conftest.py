@@ -1,5 +1,6 @@
 """Fixtures shared by the test modules."""
 
+import otofrl_lib  # noqa: F401, I001  first: it pins numpy's kernels before torch imports numpy (otofrl_lib.cpu)
 import pytest
 import torch
 

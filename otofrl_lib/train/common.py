@@ -361,19 +361,10 @@ def expand_episodes(compact: dict[str, list], sim: SimConfig, path: Path) -> lis
     if differ:
         raise CheckpointError(f"{path}: the replay memory cannot be rebuilt: {len(differ)} of {len(seeds)} episodes "
                               f"(scenario seeds {differ[:3]}) play differently than when the checkpoint was written, "
-                              "so the simulator, the sim config or the CPU's kind changed (numpy's float64 sin, cos "
-                              "and exp round otherwise with AVX-512 than without, docs/pipeline.md; this CPU: "
-                              f"{simd_kind()}). Resume on a CPU of the kind that wrote it, or delete the checkpoint "
-                              "to start the run over")  # fmt: skip
+                              "so the simulator or the sim config changed, or the checkpoint was written on an "
+                              "AVX-512 CPU before numpy's AVX-512 kernels were switched off (otofrl_lib.cpu, "
+                              "docs/pipeline.md). Delete the checkpoint to start the run over")  # fmt: skip
     return episodes
-
-
-def simd_kind() -> str:
-    """Whether numpy runs its AVX-512 kernels here (Intel's SVML for float64 transcendentals), which round
-    differently from the kernels of other x86 CPUs: the simulator's bytes depend on it."""
-    from numpy._core._multiarray_umath import __cpu_features__  # numpy's own dispatch table
-
-    return "AVX-512" if __cpu_features__.get("AVX512_SKX") else "no AVX-512"
 
 
 def train_on_transitions(build: Callable[[torch.device], object], data: dict[str, np.ndarray], keys: tuple[str, ...],
