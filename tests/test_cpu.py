@@ -14,8 +14,8 @@ from otofrl_lib import cpu
 
 def test_numpys_float64_transcendentals_are_the_c_librarys():
     """With AVX-512 on, numpy's SVML kernels differ from libm (Python's ``math``) in the last bit for some
-    of these inputs; pinned, every CPU gives libm's bytes. The inputs span the simulator's angles and
-    positions (circle radius 4, headings in [-pi, pi])."""
+    of these inputs; pinned, every CPU gives libm's bytes. [-10, 10] holds what the simulator and the
+    value policies' action set pass them (angles in [-pi, pi], coordinates, exponents in (0, 1])."""
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-10.0, 10.0, (2, 20_000))
     for name, numpy_f, libm_f in [("sin", np.sin, math.sin), ("cos", np.cos, math.cos), ("exp", np.exp, math.exp)]:
