@@ -2,6 +2,7 @@ import json
 import os
 import re
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -66,6 +67,14 @@ def test_round_trip(tmp_path):
     # Minari itself can open it from root (namespace marker was copied over).
     assert minari.MinariDataset(path / "data").total_episodes == 3
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp")]
+
+
+def test_a_relative_root_is_written_and_read(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    eps = make_episodes()
+    path = write(eps, Path("minari"))
+    assert path == tmp_path / "minari" / DID
+    assert len(load_episodes(DID, root=Path("minari"))) == len(eps)
 
 
 def test_env_var_restored(tmp_path, monkeypatch):

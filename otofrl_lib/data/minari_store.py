@@ -160,7 +160,7 @@ def write_dataset(episodes, *, dataset_id: str, root: str | Path, observation_sp
     """
     _check_id(dataset_id)
     eps = _validate(episodes)
-    root = Path(root)
+    root = Path(root).absolute()  # minari joins a relative MINARI_DATASETS_PATH onto the paths it gets back
     root.mkdir(parents=True, exist_ok=True)
     _recover(root, dataset_id)
     final = root / dataset_id
