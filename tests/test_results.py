@@ -349,6 +349,9 @@ def test_the_readme_status_quotes_the_tracked_records():
                ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} %",
                 [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)")])]  # fmt: skip
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
+    odt = json.loads((metrics / "benchmark_online" / "orca_mixed" / "odt.json").read_text())["result"]
+    quoted.append(f"ODT's `orca-mixed` pre-training from {100 * odt['training']['validation']['success_rate'][0]:.0f} % "
+                  f"to {100 * odt['summary']['success_rate']:.1f} % (validation, then test)")
     for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"),
                       ("orca", "DT+RTGP (set)")]:
         best = max(benchmark_success(name, other) for other in datasets[name]["methods"])
