@@ -349,9 +349,13 @@ def test_the_readme_status_quotes_the_tracked_records():
                ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} %",
                 [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)")])]  # fmt: skip
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
-    odt = json.loads((metrics / "benchmark_online" / "orca_mixed" / "odt.json").read_text())["result"]
-    quoted.append(f"ODT's `orca-mixed` pre-training from {100 * odt['training']['validation']['success_rate'][0]:.0f} % "
-                  f"to {100 * odt['summary']['success_rate']:.1f} % (validation, then test)")
+
+    def odt_from_to(dataset: str) -> str:  # ODT's validation success before its online phase, then its test success
+        result = json.loads((metrics / "benchmark_online" / dataset.replace("-", "_") / "odt.json").read_text())["result"]
+        start, end = result["training"]["validation"]["success_rate"][0], result["summary"]["success_rate"]
+        return f"from {100 * start:.0f} % to {100 * end:.1f} % on `{dataset}`"
+
+    quoted.append(f"ODT {odt_from_to('sarl-expert')} but {odt_from_to('orca-mixed')} (validation, then test")
     for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"),
                       ("orca", "DT+RTGP (set)")]:
         best = max(benchmark_success(name, other) for other in datasets[name]["methods"])
