@@ -315,6 +315,8 @@ def _status(readme: str) -> str:
 
 def test_the_readme_status_quotes_the_tracked_records():
     """Every number of the status paragraph, as it is written there, read back from the file it cites."""
+    from otofrl_lib.benchmark import table as benchmark_table
+
     status = " ".join(_status((ROOT / "README.md").read_text()).split())
     metrics = ROOT / "data" / "metrics"
     success = {name: 100 * json.loads((metrics / f"{name}.json").read_text())["summary"]["success_rate"]
@@ -351,7 +353,7 @@ def test_the_readme_status_quotes_the_tracked_records():
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
 
     def odt_from_to(dataset: str) -> str:  # ODT's validation success before its online phase, then its test success
-        result = json.loads((metrics / "benchmark_online" / dataset.replace("-", "_") / "odt.json").read_text())["result"]
+        result = json.loads(benchmark_table.online_record_path(ROOT, dataset, "ODT").read_text())["result"]
         start, end = result["training"]["validation"]["success_rate"][0], result["summary"]["success_rate"]
         return f"from {100 * start:.0f} % to {100 * end:.1f} % on `{dataset}`"
 
