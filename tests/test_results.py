@@ -348,9 +348,10 @@ def test_the_readme_status_quotes_the_tracked_records():
                ("best rows reach {:.1f} %, {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} %, {:.1f} % and {:.1f} %",
                 [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca", "DT+RTGP (set)"),
                  ("orca-mixed", "DT+RTGP"), ("orca-noisy", "DT+RTGP"), ("orca", "DT+RTGP")]),
-               ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} % (OTOFRL) or {:.1f} % (single timescale) and "
-                "its DT from {:.1f} % to {:.1f} % (fixed RTG)",
+               ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} % (OTOFRL), {:.1f} % (uniform sampling) or "
+                "{:.1f} % (single timescale) and its DT from {:.1f} % to {:.1f} % (fixed RTG)",
                 [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)"),
+                 ("sarl-expert", "OTOFRL (uniform sampling) (online)"),
                  ("sarl-expert", "OTOFRL (single timescale) (online)"), ("sarl-expert", "DT"),
                  ("sarl-expert", "OTOFRL (fixed RTG) (online)")])]  # fmt: skip
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
