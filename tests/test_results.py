@@ -336,35 +336,42 @@ def test_the_readme_status_quotes_the_tracked_records():
         return 100 * (record["online"][run] if run != row else record["methods"][row])["success"][0]
 
     # (phrase as the README words it, the (dataset, row) successes it quotes in order)
-    phrases = [("`sarl-expert` (SARL with ε = 0.1, its own success {:.1f} %)", [("sarl-expert", "behaviour")]),
+    phrases = [("`sarl-expert` (SARL with ε = 0.1, its success {:.1f} %)", [("sarl-expert", "behaviour")]),
                ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT (set)")]),
                ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT+RTGP (set)")]),
                ("the paper's DT+RTGP reaches {:.1f} % and set-encoder cloning {:.1f} %",
                 [("sarl-expert", "DT+RTGP"), ("sarl-expert", "BC (set)")]),
-               ("`orca-mixed` (ORCA at five safety spaces, its own success {:.1f} %)", [("orca-mixed", "behaviour")]),
-               ("`orca-noisy` (our best reading of the paper's dataset, its own success {:.1f} %)",
+               ("`orca-mixed` (ORCA at five safety spaces, its success {:.1f} %)", [("orca-mixed", "behaviour")]),
+               ("`orca-noisy` (our best reading of the paper's, its success {:.1f} %)",
                 [("orca-noisy", "behaviour")]),
                ("and `orca` (the paper's, {:.1f} %)", [("orca", "behaviour")]),
                ("best rows reach {:.1f} %, {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} %, {:.1f} % and {:.1f} %",
                 [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca", "DT+RTGP (set)"),
                  ("orca-mixed", "DT+RTGP"), ("orca-noisy", "DT+RTGP"), ("orca", "DT+RTGP")]),
                ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} % (OTOFRL), {:.1f} % (uniform sampling) or "
-                "{:.1f} % (single timescale) and its DT from {:.1f} % to {:.1f} % (fixed RTG)",
+                "{:.1f} % (single timescale), its DT from {:.1f} % to {:.1f} % (fixed RTG) and `orca-mixed`'s from {:.1f} % "
+                "to {:.1f} % (OTOFRL)",
                 [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)"),
                  ("sarl-expert", "OTOFRL (uniform sampling) (online)"),
                  ("sarl-expert", "OTOFRL (single timescale) (online)"), ("sarl-expert", "DT"),
-                 ("sarl-expert", "OTOFRL (fixed RTG) (online)")])]  # fmt: skip
+                 ("sarl-expert", "OTOFRL (fixed RTG) (online)"), ("orca-mixed", "DT+RTGP"),
+                 ("orca-mixed", "OTOFRL (online)")])]  # fmt: skip
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
 
     def odt_from_to(dataset: str) -> str:  # ODT's validation success before its online phase, then its test success
         result = json.loads(benchmark_table.online_record_path(ROOT, dataset, "ODT").read_text())["result"]
         start, end = result["training"]["validation"]["success_rate"][0], result["summary"]["success_rate"]
-        return f"from {100 * start:.0f} % to {100 * end:.1f} % on `{dataset}`"
+        return f"from {100 * start:.0f} % to {100 * end:.1f} %"
 
-    quoted.append(f"ODT {odt_from_to('sarl-expert')} but {odt_from_to('orca-mixed')} (validation, then test")
+    quoted.append(f"ODT {odt_from_to('sarl-expert')} and {odt_from_to('orca-mixed')} (validation, then test")
     for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"),
                       ("orca", "DT+RTGP (set)")]:
         best = max(benchmark_success(name, other) for other in datasets[name]["methods"])
         assert benchmark_success(name, row) == best, f"the README's status calls {row!r} the best row on {name!r}"
+    for name, start, run in [("sarl-expert", "DT+RTGP", "OTOFRL"), ("sarl-expert", "DT+RTGP", "OTOFRL (uniform sampling)"),
+                             ("sarl-expert", "DT+RTGP", "OTOFRL (single timescale)"),
+                             ("sarl-expert", "DT", "OTOFRL (fixed RTG)"), ("orca-mixed", "DT+RTGP", "OTOFRL")]:
+        online = benchmark_success(name, f"{run} (online)")
+        assert online <= benchmark_success(name, start), f"the README's status says {run!r} adds nothing on {name!r}"
     for text in quoted:
         assert text in status, f"the README's status should say {text!r}, as the tracked records give"
