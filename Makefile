@@ -17,10 +17,8 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
-# The kernel switches numpy's AVX-512 kernels off before a notebook's first `import numpy` (otofrl_lib/cpu.py).
-$(SPEC): $(STAMP) otofrl_lib/cpu.py
-	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (otofrl .venv)" \
-	  --env NPY_DISABLE_CPU_FEATURES "$$($(PY) -c 'from otofrl_lib import cpu; print(*cpu.AVX512_TARGETS)')"
+$(SPEC): $(STAMP)
+	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (otofrl .venv)"
 
 setup: $(SPEC)
 

@@ -180,7 +180,7 @@ results:
   gif_fps: 8
 
 realworld:
-  trajectories: ../shared/data/pedestrians/crowds_zara01.txt
+  trajectories: data/pedestrians/crowds_zara01.txt
   frame_rate: 25.0
   windows: 100
   seed: 0

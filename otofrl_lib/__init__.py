@@ -3,14 +3,11 @@
 Importing the package registers ``OTOFRL/CircleCrossing-v0`` with gymnasium, for
 ``gymnasium.make`` and ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``.
 
-numpy's AVX-512 kernels are switched off first (``otofrl_lib.cpu``), before gymnasium imports numpy.
+It may be imported after numpy, torch or gymnasium: the simulator's bits do not depend on numpy's kernels
+(``otofrl_lib.sim.libm``).
 """
 
-from otofrl_lib import cpu
-
-cpu.pin_numpy_kernels()
-
-import gymnasium  # noqa: E402  (after the pin)
+import gymnasium
 
 ENV_ID = "OTOFRL/CircleCrossing-v0"
 

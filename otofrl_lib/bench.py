@@ -6,7 +6,8 @@ the same run on the same scenarios: plain Python advancing one environment at a 
 CrowdNav does (a persistent RVO2 simulator per agent; per-human scalar collision check,
 reward, goal renewal and robot-frame rotation). It says what batching buys over the loop
 it replaces. The reference uses ``math`` where CrowdNav uses ``np.linalg.norm``, so if
-anything it is faster than CrowdNav.
+anything it is faster than CrowdNav. Each B is timed a second time with numpy's ufuncs in place of
+``sim.libm``'s C-library functions: the price of bits that do not depend on the CPU.
 
 ``train``: DT and RTGP updates per second in fp32 and in bf16, and seconds per OTOFRL online
 iteration, for both implementations (``offline.implementation``: reference and fast) timed back
@@ -22,6 +23,7 @@ timings.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import inspect
 import json
@@ -42,7 +44,7 @@ from otofrl_lib import config
 from otofrl_lib.config import IMPLEMENTATIONS
 from otofrl_lib.paths import repo_root
 from otofrl_lib.policies.orca import OrcaPolicy
-from otofrl_lib.sim import crowd, scenarios
+from otofrl_lib.sim import crowd, libm, scenarios
 
 
 def _timed(run, steps: int | None, warmup: int, min_seconds: float) -> dict:
@@ -58,6 +60,21 @@ def _timed(run, steps: int | None, warmup: int, min_seconds: float) -> dict:
     start = time.perf_counter()
     run(steps)
     return {"steps": steps, "seconds": time.perf_counter() - start}
+
+
+@contextlib.contextmanager
+def _numpy_kernels():
+    """``sim.libm``'s functions swapped for numpy's ufuncs (SVML on an AVX-512 CPU): what the simulator's
+    transcendental functions cost when their bits depended on the CPU, the reference of libm's cost."""
+    names = ("sin", "cos", "exp", "arctan2", "power")
+    saved = {name: getattr(libm, name) for name in names}
+    try:
+        for name in names:
+            setattr(libm, name, getattr(np, name))
+        yield
+    finally:
+        for name, function in saved.items():
+            setattr(libm, name, function)
 
 
 def _time_batched(batch_size: int, steps, warmup: int, min_seconds: float, cfg) -> dict:
@@ -195,14 +212,19 @@ def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_step
     for b in batch_sizes:
         bar.set_postfix_str(f"batched B={b}")
         per_b[str(b)] = _time_batched(b, steps, warmup, min_seconds, cfg)
+        with _numpy_kernels():
+            numpy_kernels = _time_batched(b, steps, warmup, min_seconds, cfg)["steps_per_s"]
+        per_b[str(b)] |= {"numpy_kernels_steps_per_s": numpy_kernels,
+                          "libm_over_numpy_kernels": per_b[str(b)]["steps_per_s"] / numpy_kernels}
         bar.update()
     bar.set_postfix_str(f"reference x{reference_envs}")
     ref = _time_reference(reference_envs, reference_steps, warmup, min_seconds, cfg)
     bar.close()
-    print(f"{'B':>6} {'batched steps/s':>16} {'reference steps/s':>18} {'ratio':>7}")
+    print(f"{'B':>6} {'batched steps/s':>16} {'reference steps/s':>18} {'ratio':>7} {'numpy kernels':>14} {'libm/numpy':>11}")
     for b, r in per_b.items():
         r["ratio"] = r["steps_per_s"] / ref["steps_per_s"]
-        print(f"{b:>6} {r['steps_per_s']:>16,.0f} {ref['steps_per_s']:>18,.0f} {r['ratio']:>7.2f}")
+        print(f"{b:>6} {r['steps_per_s']:>16,.0f} {ref['steps_per_s']:>18,.0f} {r['ratio']:>7.2f} "
+              f"{r['numpy_kernels_steps_per_s']:>14,.0f} {r['libm_over_numpy_kernels']:>11.2f}")
     head = str(1024 if 1024 in batch_sizes else max(batch_sizes))
     machine = {"cpu_count": os.cpu_count(), "cpus_usable": len(os.sched_getaffinity(0)), "numpy": np.__version__,
                "pyrvo": version("pyrvo"), "python": platform.python_version(), "machine": platform.machine()}  # fmt: skip

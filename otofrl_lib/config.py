@@ -457,7 +457,7 @@ class RealWorldConfig:
     """Notebook 06: the trained methods among recorded pedestrians, and a robot log's radar map."""
 
     trajectories: str = plain("ETH/UCY trajectory file, relative to the repository root",
-                              "../shared/data/pedestrians/crowds_zara01.txt")
+                              "data/pedestrians/crowds_zara01.txt")
     frame_rate: float = positive("frames per second of the file's frame numbers (ETH/UCY: 25)", 25.0)
     windows: int = positive("episodes: windows of the recording, each sim.max_steps long (issue: >= 100)", 100)
     seed: int = non_negative("seed of the windows' starts and the robot's crossing directions", 0)

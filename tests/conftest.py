@@ -1,8 +1,9 @@
 """Fixtures shared by the test modules."""
 
-import otofrl_lib  # noqa: F401, I001  first: it pins numpy's kernels before torch imports numpy (otofrl_lib.cpu)
 import pytest
 import torch
+
+import otofrl_lib  # noqa: F401  registers the environment with gymnasium
 
 
 @pytest.fixture

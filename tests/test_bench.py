@@ -25,6 +25,8 @@ def test_sim_prints_table_and_json_last(capsys):
     assert set(printed["per_batch_size"]) == {"1", "4"}
     for row in printed["per_batch_size"].values():
         assert row["steps"] == 3 and row["seconds"] > 0 and row["steps_per_s"] > 0 and row["ratio"] > 0
+        assert row["numpy_kernels_steps_per_s"] > 0
+        assert row["libm_over_numpy_kernels"] == row["steps_per_s"] / row["numpy_kernels_steps_per_s"]
     assert printed["reference"]["envs"] == 2 and printed["reference"]["steps_per_env"] == 3
     assert printed["machine"]["cpu_count"] >= 1 and printed["machine"]["numpy"] == np.__version__
 

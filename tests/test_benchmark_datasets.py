@@ -1,7 +1,10 @@
 """The benchmark's datasets: behaviour policies, collection by transitions, shares, cards, determinism."""
 
+import json
+
 import numpy as np
 import pytest
+import yaml
 
 from otofrl_lib import methods
 from otofrl_lib.benchmark import datasets
@@ -109,3 +112,30 @@ def test_build_reads_the_paper_dataset_and_refuses_unknown_names(tmp_path):
     variant = {"orca-noisy": {"action_noise": 0.1, "transitions": 120, "batch_size": 8, "dataset_id": "test/noisy-v1"}}
     episodes, card = datasets.build("orca-noisy", {"datasets": variant}, tmp_path)
     assert card["config"] == dataset_variants(variant)["orca-noisy"] and card["table1"]["transitions"] >= 120
+
+
+def test_the_stored_dataset_is_read_back_while_its_settings_hold_and_collected_again_when_they_change(tmp_path):
+    """The ``benchmark_dataset`` stage's command stores a dataset and its card; the screening's ``build`` reads it."""
+    variant = {"orca-noisy": {"action_noise": 0.1, "transitions": 60, "batch_size": 4, "dataset_id": "test/noisy-v2"}}
+    params_file = tmp_path / "params.yaml"
+    params_file.write_text(yaml.safe_dump({"datasets": variant}))
+    printed = datasets.main(["orca-noisy", "--params", str(params_file), "--root", str(tmp_path)])
+    card_file = datasets.card_path(dataset_variants(variant)["orca-noisy"], tmp_path)
+    stored = json.loads(card_file.read_text())
+    assert stored["card"] == json.loads(json.dumps(printed, default=vars)) and stored["settings"]["sim"] == vars(SIM)
+    files = {f: f.stat().st_mtime_ns for f in minari_root(tmp_path).rglob("*") if f.is_file()}
+    episodes, card = datasets.build("orca-noisy", {"datasets": variant}, tmp_path)
+    assert card == stored["card"] and sum(len(ep["actions"]) for ep in episodes) == card["table1"]["transitions"]
+    assert {f: f.stat().st_mtime_ns for f in files} == files  # read, not collected again
+    variant["orca-noisy"]["action_noise"] = 0.2
+    _, card = datasets.build("orca-noisy", {"datasets": variant}, tmp_path)
+    assert card["config"].action_noise == 0.2
+    assert json.loads(card_file.read_text())["settings"]["dataset"]["action_noise"] == 0.2
+
+
+def test_the_command_names_an_unknown_dataset_and_a_missing_params_file(tmp_path, capsys):
+    for argv, words in [(["orca-typo", "--params", "params.yaml"], "unknown benchmark dataset 'orca-typo'"),
+                        (["orca-noisy", "--params", str(tmp_path / "none.yaml")], "params file not found")]:  # fmt: skip
+        with pytest.raises(SystemExit) as exited:
+            datasets.main(argv)
+        assert exited.value.code == 2 and words in capsys.readouterr().err

@@ -93,4 +93,4 @@ def test_compact_episodes_rebuild_the_same_episodes_or_say_the_simulator_changed
         np.testing.assert_array_equal(a["observations"], b["observations"])
     with pytest.raises(common.CheckpointError, match="x.pt: the replay memory cannot be rebuilt: 3 of 3") as refused:
         common.expand_episodes(compact, sim_config(human_v_pref=0.8), tmp_path / "x.pt")
-    assert "before numpy's AVX-512 kernels were switched off (otofrl_lib.cpu" in str(refused.value)
+    assert "written with numpy's SVML kernels on an AVX-512 CPU" in str(refused.value)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -9,8 +10,8 @@ import pytest
 
 from otofrl_lib.realworld.ethucy import Recording, TrajectoryFileError, read_ethucy
 
-# Outside the repository, as the data README asks (tests read it from ../shared/data/pedestrians/).
-ZARA1 = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "pedestrians" / "crowds_zara01.txt"
+PEDESTRIANS = Path(__file__).resolve().parents[1] / "data" / "pedestrians"  # shipped with their credit lines
+ZARA1 = PEDESTRIANS / "crowds_zara01.txt"
 
 
 def write(tmp_path, rows, name="ped.txt"):
@@ -109,9 +110,16 @@ def test_bad_arguments_and_missing_file(tmp_path):
         read_ethucy(tmp_path / "absent.txt")
 
 
+def test_the_shipped_scenes_are_the_published_files():
+    """The four scenes as copied into the repository, byte for byte (SHA256SUMS beside them)."""
+    listed = [line.split() for line in (PEDESTRIANS / "SHA256SUMS").read_text().splitlines()]
+    assert sorted(name for _, name in listed) == sorted(p.name for p in PEDESTRIANS.glob("*.txt"))
+    for digest, name in listed:
+        assert hashlib.sha256((PEDESTRIANS / name).read_bytes()).hexdigest() == digest, name
+    assert "Crowds by Example" in (PEDESTRIANS / "README.md").read_text()
+
+
 def test_zara1():
-    if not ZARA1.exists():
-        pytest.skip(f"Zara 1 is not at {ZARA1} (see the data README; it is not copied into the repository)")
     rec = read_ethucy(ZARA1)
     frames = np.loadtxt(ZARA1, usecols=0)
     assert len(rec.ids) == 148 and rec.dt == 0.25

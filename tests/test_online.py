@@ -226,7 +226,7 @@ def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulat
 
 def test_a_finished_run_is_returned_without_rebuilding_d_o(windows, tmp_path):
     """Only training reads D_o, so a finished run loads where the simulator replays D_o otherwise (written
-    with numpy's SVML kernels, otofrl_lib.cpu; here another sim config), which the test above refuses for an
+    with numpy's SVML kernels, before otofrl_lib.sim.libm; here another sim config), which the test above refuses for an
     unfinished one."""
     cfg = online_config(transitions=60, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
                         rtgp_updates_per_iteration=1)  # fmt: skip

@@ -70,6 +70,19 @@ def test_each_stage_depends_on_every_library_file_its_notebook_runs(name):
     assert not missing, f"stage {name!r} of dvc.yaml runs {notebook.name}, which imports {missing}: add them to its deps"
 
 
+MODULE_STAGES = {name: stage for name, stage in STAGES.items() if re.search(r"python -m (otofrl_lib\S*)", stage["cmd"])}
+
+
+@pytest.mark.parametrize("name", list(MODULE_STAGES))
+def test_each_command_stage_depends_on_every_library_file_its_module_runs(name):
+    stage = MODULE_STAGES[name]
+    module = re.search(r"python -m (otofrl_lib\S*)", stage["cmd"]).group(1)
+    deps = [ROOT / dep for dep in stage["deps"]]
+    missing = sorted(str(f.relative_to(ROOT)) for f in closure({module})
+                     if not any(f == dep or dep in f.parents for dep in deps))  # fmt: skip
+    assert not missing, f"stage {name!r} of dvc.yaml runs {module}, which imports {missing}: add them to its deps"
+
+
 def test_the_import_walk_finds_what_a_notebook_reaches_through_the_library():
     reached = {str(f.relative_to(ROOT)) for f in closure({"otofrl_lib.methods"})}
     assert {"otofrl_lib/train/ppo.py", "otofrl_lib/data/dataset.py", "otofrl_lib/sim/crowd.py",

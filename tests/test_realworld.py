@@ -141,11 +141,7 @@ def test_the_command_line_evaluates_a_method_on_any_ethucy_file(tmp_path):
 
 
 def test_zara_windows_at_the_notebooks_settings():
-    path = "../shared/data/pedestrians/crowds_zara01.txt"
     rw = realworld_config()
-    try:
-        recording = read_ethucy(repo_root() / path, frame_rate=rw.frame_rate)
-    except FileNotFoundError:
-        pytest.skip(f"{path} is not beside the repository")
+    recording = read_ethucy(repo_root() / rw.trajectories, frame_rate=rw.frame_rate)
     windows = choose_windows(recording, rw.windows, SIM, seed=rw.seed)
     assert len(windows) == rw.windows >= 100

@@ -201,7 +201,7 @@ def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, st
     with pytest.raises(CheckpointError, match="method: checkpoint 'SARL' vs config 'LSTM-RL'"):
         value_rl.train_value_rl("LSTM-RL", SIM, cfg, checkpoint=path, progress=False)
     # Only training reads the memory: the finished run loads where the simulator replays it otherwise
-    # (written with numpy's SVML kernels, otofrl_lib.cpu; here digests that no replay gives).
+    # (written with numpy's SVML kernels, before otofrl_lib.sim.libm; here digests that no replay gives).
     state = torch.load(path, weights_only=False)
     state["memory"]["episodes"]["digests"] = ["another CPU"] * len(state["memory"]["episodes"]["digests"])
     torch.save(state, path)

@@ -10,17 +10,24 @@ episodes on consecutive scenarios until it holds its transitions; the next share
 Determinism: the scenarios are pure functions of their seeds and the noise comes from one
 generator seeded by ``seed``, drawn in the order the batched rollout asks, so the same parameters
 (``batch_size`` included) give the same episodes and the same dataset bytes.
+
+``python -m otofrl_lib.benchmark.datasets NAME`` collects and stores one dataset, with its card
+beside it (``<dataset_id>.card.json``): the DVC stage ``benchmark_dataset@NAME``, so that rebuilding
+a dataset leaves its screening alone when the bytes come out the same. ``build`` reads a stored
+dataset whose card has the asked settings, and collects the others.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 from pathlib import Path
 
 import numpy as np
 
 from otofrl_lib import methods
-from otofrl_lib.config import (DatasetVariantConfig, SimConfig, dataset_config, dataset_variants, sim_config,
-                               value_rl_config)  # fmt: skip
+from otofrl_lib.config import (ConfigError, DatasetVariantConfig, SimConfig, dataset_config, dataset_variants,
+                               load_params, sim_config, value_rl_config, write_json_atomic)  # fmt: skip
 from otofrl_lib.data import dataset as paper_dataset
 from otofrl_lib.data import minari_store, stats
 from otofrl_lib.paths import minari_root
@@ -147,11 +154,34 @@ def settings(name: str, params: dict) -> DatasetVariantConfig:
     return variants[name]
 
 
+def card_path(variant: DatasetVariantConfig, root: Path) -> Path:
+    """Where the card of the stored dataset ``variant.dataset_id`` lies under the output ``root``: beside it."""
+    return minari_root(root) / f"{variant.dataset_id}.card.json"
+
+
+def _settings_json(variant: DatasetVariantConfig, sim: SimConfig) -> dict:
+    """What the bytes of a dataset depend on, as JSON reads it back: compared with a stored card's."""
+    return json.loads(json.dumps({"dataset": variant, "sim": sim}, default=vars))
+
+
+def store(name: str, params: dict, root: Path, *, progress: bool = True) -> dict:
+    """Collect benchmark dataset ``name`` (one of ``params['datasets']``), store it under the output ``root``
+    as a Minari dataset with its card beside it (each written atomically), and return the card. The SARL
+    behaviour is the tracked SARL policy (``methods.load_policy``)."""
+    variant, sim = settings(name, params), sim_config(params.get("sim"))
+    sarl = methods.load_policy("SARL") if variant.behaviour == "sarl" else None
+    collected, shares = collect(variant, sim, sarl=sarl, progress=progress)
+    write(collected, variant, shares, sim, minari_root(root))
+    stored = card(variant, load(name, params, root), shares, sim)  # Table I of the episodes as stored
+    write_json_atomic(card_path(variant, root), {"settings": _settings_json(variant, sim), "card": stored})
+    return stored
+
+
 def build(name: str, params: dict, root: Path, *, progress: bool = True) -> tuple[list[dict], dict]:
     """The episodes of benchmark dataset ``name`` and its card, under the output ``root``: the paper's
-    (``PAPER``), read as the dataset stage wrote it, or one of ``params['datasets']``, collected and
-    stored as a Minari dataset, then read back as every later reader will. The SARL behaviour is the
-    tracked SARL policy (``methods.load_policy``)."""
+    (``PAPER``), read as the dataset stage wrote it, or one of ``params['datasets']``: read as ``store``
+    wrote it when its card has these settings (the ``benchmark_dataset`` stage's), else collected and
+    stored first."""
     sim = sim_config(params.get("sim"))
     if name == PAPER:
         ds = dataset_config(params.get("dataset"))
@@ -160,11 +190,11 @@ def build(name: str, params: dict, root: Path, *, progress: bool = True) -> tupl
                    "first_episode": 0, "episodes": len(episodes)}]  # fmt: skip
         return episodes, card(ds, episodes, shares, sim)
     variant = settings(name, params)
-    sarl = methods.load_policy("SARL") if variant.behaviour == "sarl" else None
-    collected, shares = collect(variant, sim, sarl=sarl, progress=progress)
-    write(collected, variant, shares, sim, minari_root(root))
-    episodes = load(name, params, root)
-    return episodes, card(variant, episodes, shares, sim)
+    path = card_path(variant, root)
+    stored = json.loads(path.read_text()) if path.is_file() else None
+    if stored is None or stored["settings"] != _settings_json(variant, sim):
+        stored = {"card": store(name, params, root, progress=progress)}
+    return load(name, params, root), stored["card"]
 
 
 def load(name: str, params: dict, root: Path) -> list[dict]:
@@ -173,3 +203,24 @@ def load(name: str, params: dict, root: Path) -> list[dict]:
     if name == PAPER:
         return paper_dataset.load(dataset_config(params.get("dataset")).dataset_id, minari_root(root))
     return minari_store.load_episodes(settings(name, params).dataset_id, root=minari_root(root))
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(prog="python -m otofrl_lib.benchmark.datasets",
+                                     description="Collect and store one benchmark dataset with its card.")  # fmt: skip
+    parser.add_argument("name", metavar="NAME", help="a key of params.yaml's datasets section")
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"), help="the parameters (params.yaml)")
+    parser.add_argument("--root", type=Path, default=Path("."), help="output root: the dataset goes to ROOT/data/minari")
+    args = parser.parse_args(argv)
+    try:
+        params = load_params(args.params)
+        settings(args.name, params)
+    except (ConfigError, ValueError, OSError) as error:
+        parser.error(str(error))
+    stored = store(args.name, params, args.root)
+    print(card_markdown(stored), end="")
+    return stored
+
+
+if __name__ == "__main__":
+    main()

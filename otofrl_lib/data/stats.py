@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from otofrl_lib.config import SimConfig
+from otofrl_lib.sim import libm
 from otofrl_lib.sim.crowd import COLLISION, SUCCESS, TIMEOUT
 
 GAMMA = 0.99  # paper, Table: discount factor
@@ -31,7 +32,7 @@ def episode_metrics(episodes: list[dict], cfg: SimConfig, gamma: float = GAMMA) 
         out["length"][e] = length
         out["time"][e] = length * cfg.time_step
         out["return"][e] = rewards.sum()
-        out["discounted_return"][e] = np.sum(gamma**exponent * rewards)
+        out["discounted_return"][e] = np.sum(libm.power(gamma, exponent) * rewards)
         out["discomfort_steps"][e] = np.count_nonzero(d_min < cfg.discomfort_dist)
         out["min_distance"][e] = d_min.min() if length else np.inf
         out["path_length"][e] = np.linalg.norm(np.diff(positions, axis=0), axis=-1).sum()

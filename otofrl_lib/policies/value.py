@@ -20,7 +20,7 @@ import torch
 
 from otofrl_lib.config import SimConfig
 from otofrl_lib.policies.base import Policy
-from otofrl_lib.sim import crowd
+from otofrl_lib.sim import crowd, libm
 from otofrl_lib.sim.observe import FEATURES
 
 F = {name: i for i, name in enumerate(FEATURES)}
@@ -30,10 +30,10 @@ def holonomic_actions(v_pref: float, speeds: int = 5, headings: int = 16) -> np.
     """CrowdNav's holonomic set [1 + speeds * headings, 2]: stop, then exponentially spaced speeds
     (e^((i+1)/speeds) - 1) / (e - 1) * v_pref at evenly spaced headings, in the robot frame
     (heading 0 points at the goal)."""
-    speed = (np.exp((np.arange(speeds) + 1) / speeds) - 1) / (np.e - 1) * v_pref  # [speeds]
+    speed = (libm.exp((np.arange(speeds) + 1) / speeds) - 1) / (np.e - 1) * v_pref  # [speeds]
     angle = np.arange(headings) * 2 * np.pi / headings  # [headings]
     grid = np.stack(np.meshgrid(speed, angle, indexing="ij"), axis=-1).reshape(-1, 2)  # [speeds * headings, 2]
-    moves = np.column_stack((grid[:, 0] * np.cos(grid[:, 1]), grid[:, 0] * np.sin(grid[:, 1])))
+    moves = np.column_stack((grid[:, 0] * libm.cos(grid[:, 1]), grid[:, 0] * libm.sin(grid[:, 1])))
     return np.vstack((np.zeros((1, 2)), moves))
 
 
@@ -65,8 +65,8 @@ def propagate(obs: np.ndarray, actions: np.ndarray, cfg: SimConfig) -> tuple[np.
     reached = d_g <= o[:, :, 0, F["r"]]
     outcome = crowd.reward_and_outcome(d_min.ravel(), reached.ravel(), np.zeros(d_min.size, bool), cfg)
 
-    turn = np.arctan2(to_goal_y, to_goal_x)  # [B, M] new frame angle in the current frame
-    cos, sin = np.cos(turn)[..., None], np.sin(turn)[..., None]  # [B, M, 1]
+    turn = libm.arctan2(to_goal_y, to_goal_x)  # [B, M] new frame angle in the current frame
+    cos, sin = libm.cos(turn)[..., None], libm.sin(turn)[..., None]  # [B, M, 1]
     nxt = np.broadcast_to(o, (len(obs), len(actions)) + obs.shape[1:]).copy()  # [B, M, N, 13]
     nxt[..., F["d_g"]] = d_g[..., None]
     nxt[..., F["theta"]] = np.mod(o[..., F["theta"]] - turn[..., None] + np.pi, 2 * np.pi) - np.pi

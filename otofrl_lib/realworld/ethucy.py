@@ -1,6 +1,6 @@
 """Reader for the ETH/UCY pedestrian trajectory text format, resampled to the simulator's clock.
 
-The format (the data README, ``shared/data/pedestrians/README.md`` beside the repository; used
+The format (``data/pedestrians/README.md``, beside the four scenes the repository ships; used
 for the UCY "Zara" sequences of Lerner, Chrysanthou, Lischinski, "Crowds by Example", Computer
 Graphics Forum 2007, and the other ETH/UCY benchmark scenes): one observation per line,
 whitespace (tab) separated, four columns

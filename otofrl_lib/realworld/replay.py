@@ -24,7 +24,7 @@ from otofrl_lib.config import RealWorldConfig, SimConfig, eval_config
 from otofrl_lib.evaluate import Evaluation, measure
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.realworld.ethucy import Recording, read_ethucy
-from otofrl_lib.sim import crowd, observe
+from otofrl_lib.sim import crowd, libm, observe
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ def choose_windows(recording: Recording, n: int, cfg: SimConfig, *, seed: int, c
         first = recording.position[start][present[start]]  # [P0, 2] pedestrians at the robot's start
         for _ in range(tries):
             angle = rng.uniform(-np.pi, np.pi)
-            half = 0.5 * crossing * np.array([np.cos(angle), np.sin(angle)])
+            half = 0.5 * crossing * np.array([libm.cos(angle), libm.sin(angle)])
             gap = np.linalg.norm(first - (centre - half), axis=1) - cfg.robot_radius - cfg.human_radius
             if not (gap < clearance).any():
                 starts.append(start)
@@ -149,7 +149,7 @@ class RecordedCrowd:
             raise ValueError(f"window {int(windows.max())} asked for; the replay has {len(self.windows)}")
         start, goal = self.windows.robot_start[windows], self.windows.robot_goal[windows]
         to_goal = goal - start
-        return ReplayState(start.copy(), np.zeros_like(start), goal.copy(), np.arctan2(to_goal[:, 1], to_goal[:, 0]),
+        return ReplayState(start.copy(), np.zeros_like(start), goal.copy(), libm.arctan2(to_goal[:, 1], to_goal[:, 0]),
                            windows, np.zeros(len(windows), dtype=np.int64))  # fmt: skip
 
     def _clock(self, state: ReplayState) -> np.ndarray:  # [B] clock index of the current state

@@ -27,6 +27,8 @@ from rosbags.rosbag2 import Reader, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from otofrl_lib.sim import libm
+
 POSITION_MEASUREMENT_ARRAY = "people_msgs/msg/PositionMeasurementArray"
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -93,7 +95,7 @@ def _seconds(stamp: Any) -> float:
 
 def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotate each [K, 2] vector by its angle [K] (counter-clockwise)."""
-    cos, sin = np.cos(angle), np.sin(angle)
+    cos, sin = libm.cos(angle), libm.sin(angle)
     return np.stack([cos * vectors[:, 0] - sin * vectors[:, 1], sin * vectors[:, 0] + cos * vectors[:, 1]], axis=1)
 
 
@@ -146,7 +148,7 @@ def read_odometry(path: str | Path, topic: str) -> Odometry:
     position = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in messages]).reshape(-1, 2)  # [K, 2]
     quat = np.array([(q.x, q.y, q.z, q.w) for q in (m.pose.pose.orientation for m in messages)]).reshape(-1, 4)
     x, y, z, w = quat.T  # [K] each
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # [K]
+    yaw = libm.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # [K]
     body = np.array([(m.twist.twist.linear.x, m.twist.twist.linear.y) for m in messages]).reshape(-1, 2)  # [K, 2]
     order = np.argsort(time, kind="stable")
     return Odometry(time=time[order], position=position[order], yaw=yaw[order], velocity=_rotate(body, yaw)[order])
@@ -238,7 +240,7 @@ def _odometry_messages(store: Typestore, odometry: Odometry, frame_id: str) -> l
     t = store.types
     point, vector = t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Vector3"]
     body = _rotate(odometry.velocity, -odometry.yaw)  # [K, 2]
-    quat_z, quat_w = np.sin(odometry.yaw / 2), np.cos(odometry.yaw / 2)  # [K] each, a rotation about z
+    quat_z, quat_w = libm.sin(odometry.yaw / 2), libm.cos(odometry.yaw / 2)  # [K] each, a rotation about z
     rows = zip(odometry.time.tolist(), odometry.position.tolist(), quat_z.tolist(), quat_w.tolist(), body.tolist())
     messages = []
     for time, (x, y), qz, qw, (vx, vy) in rows:

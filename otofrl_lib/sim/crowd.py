@@ -15,7 +15,7 @@ from functools import lru_cache
 import numpy as np
 
 from otofrl_lib.config import SimConfig
-from otofrl_lib.sim import observe, orca, scenarios
+from otofrl_lib.sim import libm, observe, orca, scenarios
 
 ORCA_RADIUS_MARGIN = 0.01  # CrowdNav's orca.py adds 0.01 m to every radius given to RVO2
 
@@ -85,7 +85,7 @@ def reset(seeds, cfg: SimConfig) -> CrowdState:
         robot_position=p.robot_position,
         robot_velocity=np.zeros((n_env, 2)),
         robot_goal=p.robot_goal,
-        robot_heading=np.arctan2(to_goal[:, 1], to_goal[:, 0]),
+        robot_heading=libm.arctan2(to_goal[:, 1], to_goal[:, 0]),
         human_position=p.human_position,
         human_velocity=np.zeros_like(p.human_position),
         human_goal=p.human_goal,

@@ -12,6 +12,7 @@ The frame has its origin at the robot and its x axis pointing at the robot's goa
 from __future__ import annotations
 
 import numpy as np
+from otofrl_lib.sim import libm
 
 FEATURES = ("d_g", "v_pref", "theta", "r", "v_x", "v_y", "px_i", "py_i", "vx_i", "vy_i", "r_i", "d_i", "r_sum")
 N_FEATURES = len(FEATURES)
@@ -20,12 +21,12 @@ N_FEATURES = len(FEATURES)
 def frame_angle(robot_position: np.ndarray, robot_goal: np.ndarray) -> np.ndarray:
     """Angle [B] of the robot frame's x axis (towards the goal) in the world frame."""
     to_goal = robot_goal - robot_position
-    return np.arctan2(to_goal[..., 1], to_goal[..., 0])
+    return libm.arctan2(to_goal[..., 1], to_goal[..., 0])
 
 
 def to_frame(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """World vectors [B, ..., 2] into the frame rotated by ``angle`` [B]."""
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = libm.cos(angle), libm.sin(angle)
     shape = (-1,) + (1,) * (vectors.ndim - 2)
     c, s = c.reshape(shape), s.reshape(shape)
     x, y = vectors[..., 0], vectors[..., 1]
@@ -54,8 +55,8 @@ def joint_state(
     """
     n_env, n_h = human_position.shape[:2]
     to_goal = robot_goal - robot_position
-    angle = np.arctan2(to_goal[:, 1], to_goal[:, 0])  # frame_angle
-    cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]  # [B, 1]
+    angle = libm.arctan2(to_goal[:, 1], to_goal[:, 0])  # frame_angle
+    cos, sin = libm.cos(angle)[:, None], libm.sin(angle)[:, None]  # [B, 1]
     # Heading relative to the frame, wrapped to [-pi, pi).
     theta = np.mod(robot_heading - angle + np.pi, 2.0 * np.pi) - np.pi
     vx, vy = robot_velocity[:, :1], robot_velocity[:, 1:]

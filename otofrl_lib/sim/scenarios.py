@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from otofrl_lib.config import SCENARIOS, ConfigError, SimConfig
-from otofrl_lib.sim import rng
+from otofrl_lib.sim import libm, rng
 
 SPLIT_BASE = {"train": 0, "val": 1_000_000_000, "test": 2_000_000_000}
 SPLIT_SIZE = 1_000_000_000
@@ -66,7 +66,7 @@ def _circle_draws(seed, stream, counters, components=(0, 1, 2)) -> np.ndarray:
 def _circle_point(u: np.ndarray, cfg: SimConfig) -> np.ndarray:
     """Point on the circle at angle 2 pi u (CrowdNav, generate_circle_crossing_human): [..., 2]."""
     angle = 2.0 * np.pi * u
-    return cfg.circle_radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    return cfg.circle_radius * np.stack([libm.cos(angle), libm.sin(angle)], axis=-1)
 
 
 def _noise(u: np.ndarray, cfg: SimConfig) -> np.ndarray:

@@ -361,9 +361,10 @@ def expand_episodes(compact: dict[str, list], sim: SimConfig, path: Path) -> lis
     if differ:
         raise CheckpointError(f"{path}: the replay memory cannot be rebuilt: {len(differ)} of {len(seeds)} episodes "
                               f"(scenario seeds {differ[:3]}) play differently than when the checkpoint was written, "
-                              "so the simulator or the sim config changed, or the checkpoint was written on an "
-                              "AVX-512 CPU before numpy's AVX-512 kernels were switched off (otofrl_lib.cpu, "
-                              "docs/pipeline.md). Delete the checkpoint to start the run over")  # fmt: skip
+                              "so the simulator or the sim config changed, or the checkpoint was written with "
+                              "numpy's SVML kernels on an AVX-512 CPU, before the simulator took its sin, cos, "
+                              "arctan2 and exp from the C library (otofrl_lib.sim.libm, docs/pipeline.md). Delete "
+                              "the checkpoint to start the run over")  # fmt: skip
     return episodes
 
 
