@@ -26,9 +26,12 @@ setup: $(SPEC)
 repro: setup
 	dvc repro
 
-# Unit tests, then every notebook at its small default parameters. The notebooks' scratch
-# outputs go first: their checkpoints would let a rerun resume instead of training.
+# Lint and format checks (ruff, pyproject.toml), unit tests, then every notebook at its small default
+# parameters. The notebooks' scratch outputs go first: their checkpoints would let a rerun resume
+# instead of training.
 test: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q tests
 	rm -rf data/nb-scratch
 	$(PY) -m pytest -q --nbval-lax --nbval-kernel-name $(KERNEL) notebooks

@@ -42,6 +42,7 @@ from tqdm.auto import tqdm
 
 from otofrl_lib import config
 from otofrl_lib.config import IMPLEMENTATIONS
+from otofrl_lib.io import write_text_atomic
 from otofrl_lib.paths import repo_root
 from otofrl_lib.policies.orca import OrcaPolicy
 from otofrl_lib.sim import crowd, libm, scenarios
@@ -141,8 +142,10 @@ class _ReferenceEnv:
     def step(self) -> float:
         c, dt, rr, hr = self.c, self.c.time_step, self.c.robot_radius, self.c.human_radius
         seen = list(zip(self.hp, self.hv))  # humans see each other, not the robot (paper)
-        hv = [orca.predict(p, v, g, hr, c.human_v_pref, seen[:j] + seen[j + 1 :])
-              for j, (orca, p, v, g) in enumerate(zip(self.human_orca, self.hp, self.hv, self.hg))]  # fmt: skip
+        hv = [
+            orca.predict(p, v, g, hr, c.human_v_pref, seen[:j] + seen[j + 1 :])
+            for j, (orca, p, v, g) in enumerate(zip(self.human_orca, self.hp, self.hv, self.hg))
+        ]
         vx, vy = self.robot_orca.predict(self.rp, self.rv, self.rg, rr, c.robot_v_pref, seen)
         speed = math.hypot(vx, vy)
         if speed > c.v_max:
@@ -181,9 +184,19 @@ class _ReferenceEnv:
         cos, sin = math.cos(rot), math.sin(rot)
         theta = (self.heading - rot + math.pi) % (2 * math.pi) - math.pi
         me = [math.hypot(gx - px, gy - py), self.c.robot_v_pref, theta, r, vx * cos + vy * sin, vy * cos - vx * sin]
-        return [me + [(hx - px) * cos + (hy - py) * sin, (hy - py) * cos - (hx - px) * sin, hvx * cos + hvy * sin,
-                      hvy * cos - hvx * sin, rh, math.hypot(hx - px, hy - py), r + rh]
-                for (hx, hy), (hvx, hvy) in zip(self.hp, self.hv)]  # fmt: skip
+        return [
+            me
+            + [
+                (hx - px) * cos + (hy - py) * sin,
+                (hy - py) * cos - (hx - px) * sin,
+                hvx * cos + hvy * sin,
+                hvy * cos - hvx * sin,
+                rh,
+                math.hypot(hx - px, hy - py),
+                r + rh,
+            ]
+            for (hx, hy), (hvx, hvy) in zip(self.hp, self.hv)
+        ]
 
 
 def _time_reference(n_envs: int, steps, warmup: int, min_seconds: float, cfg) -> dict:
@@ -197,8 +210,12 @@ def _time_reference(n_envs: int, steps, warmup: int, min_seconds: float, cfg) ->
                 env.step()
 
     r = _timed(run, steps, warmup, min_seconds)
-    return {"envs": n_envs, "steps_per_env": r["steps"], "seconds": r["seconds"],
-            "steps_per_s": n_envs * r["steps"] / r["seconds"]}  # fmt: skip
+    return {
+        "envs": n_envs,
+        "steps_per_env": r["steps"],
+        "seconds": r["seconds"],
+        "steps_per_s": n_envs * r["steps"] / r["seconds"],
+    }
 
 
 def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_steps=None, warmup=5, min_seconds=2.0):
@@ -214,23 +231,41 @@ def sim(batch_sizes=(1, 64, 1024), steps=None, reference_envs=16, reference_step
         per_b[str(b)] = _time_batched(b, steps, warmup, min_seconds, cfg)
         with _numpy_kernels():
             numpy_kernels = _time_batched(b, steps, warmup, min_seconds, cfg)["steps_per_s"]
-        per_b[str(b)] |= {"numpy_kernels_steps_per_s": numpy_kernels,
-                          "libm_over_numpy_kernels": per_b[str(b)]["steps_per_s"] / numpy_kernels}
+        per_b[str(b)] |= {
+            "numpy_kernels_steps_per_s": numpy_kernels,
+            "libm_over_numpy_kernels": per_b[str(b)]["steps_per_s"] / numpy_kernels,
+        }
         bar.update()
     bar.set_postfix_str(f"reference x{reference_envs}")
     ref = _time_reference(reference_envs, reference_steps, warmup, min_seconds, cfg)
     bar.close()
-    print(f"{'B':>6} {'batched steps/s':>16} {'reference steps/s':>18} {'ratio':>7} {'numpy kernels':>14} {'libm/numpy':>11}")
+    header = ("B", 6), ("batched steps/s", 16), ("reference steps/s", 18), ("ratio", 7), ("numpy kernels", 14)
+    print(" ".join(f"{name:>{width}}" for name, width in header), f"{'libm/numpy':>11}")
     for b, r in per_b.items():
         r["ratio"] = r["steps_per_s"] / ref["steps_per_s"]
-        print(f"{b:>6} {r['steps_per_s']:>16,.0f} {ref['steps_per_s']:>18,.0f} {r['ratio']:>7.2f} "
-              f"{r['numpy_kernels_steps_per_s']:>14,.0f} {r['libm_over_numpy_kernels']:>11.2f}")
+        print(
+            f"{b:>6} {r['steps_per_s']:>16,.0f} {ref['steps_per_s']:>18,.0f} {r['ratio']:>7.2f} "
+            f"{r['numpy_kernels_steps_per_s']:>14,.0f} {r['libm_over_numpy_kernels']:>11.2f}"
+        )
     head = str(1024 if 1024 in batch_sizes else max(batch_sizes))
-    machine = {"cpu_count": os.cpu_count(), "cpus_usable": len(os.sched_getaffinity(0)), "numpy": np.__version__,
-               "pyrvo": version("pyrvo"), "python": platform.python_version(), "machine": platform.machine()}  # fmt: skip
-    return {"benchmark": "sim", "batch_size": int(head), "batched_steps_per_s": per_b[head]["steps_per_s"],
-            "reference_steps_per_s": ref["steps_per_s"], "ratio": per_b[head]["ratio"],
-            "per_batch_size": per_b, "reference": ref, "machine": machine}  # fmt: skip
+    machine = {
+        "cpu_count": os.cpu_count(),
+        "cpus_usable": len(os.sched_getaffinity(0)),
+        "numpy": np.__version__,
+        "pyrvo": version("pyrvo"),
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+    }
+    return {
+        "benchmark": "sim",
+        "batch_size": int(head),
+        "batched_steps_per_s": per_b[head]["steps_per_s"],
+        "reference_steps_per_s": ref["steps_per_s"],
+        "ratio": per_b[head]["ratio"],
+        "per_batch_size": per_b,
+        "reference": ref,
+        "machine": machine,
+    }
 
 
 def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, iterations=1, offline_episodes=10000):
@@ -256,11 +291,14 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     k, n = off_cfg.context, sim_cfg.n_humans
     rng = torch.Generator().manual_seed(0)
     batch = {  # random windows of the right shapes: speed does not depend on the values
-        "states": torch.randn(batch_size, k, n, 13, generator=rng), "actions": torch.rand(batch_size, k, 2, generator=rng),
-        "returns_to_go": torch.randn(batch_size, k, generator=rng), "prev_actions": torch.rand(batch_size, k, 2, generator=rng),
-        "prev_rewards": torch.randn(batch_size, k, generator=rng), "timesteps": torch.arange(k).repeat(batch_size, 1),
+        "states": torch.randn(batch_size, k, n, 13, generator=rng),
+        "actions": torch.rand(batch_size, k, 2, generator=rng),
+        "returns_to_go": torch.randn(batch_size, k, generator=rng),
+        "prev_actions": torch.rand(batch_size, k, 2, generator=rng),
+        "prev_rewards": torch.randn(batch_size, k, generator=rng),
+        "timesteps": torch.arange(k).repeat(batch_size, 1),
         "mask": torch.ones(batch_size, k, dtype=torch.bool),
-    }  # fmt: skip
+    }
     batch = {key: v.to(device) for key, v in batch.items()}
 
     def fresh_model(name: str, implementation: str):
@@ -269,8 +307,11 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
         dt, rtgp = offline.build_models(dataclasses.replace(off_cfg, implementation=implementation), sim_cfg)
         return (dt if name == "dt" else rtgp).to(device)
 
-    losses = {"dt": offline.dt_loss, "rtgp": offline.rtgp_loss,
-              "rtgp_last_step": lambda model, b: online.last_step_error(model, b).pow(2).mean()}  # fmt: skip
+    losses = {
+        "dt": offline.dt_loss,
+        "rtgp": offline.rtgp_loss,
+        "rtgp_last_step": lambda model, b: online.last_step_error(model, b).pow(2).mean(),
+    }
     rates, speedups = {}, {}
     bar = tqdm(total=repeats * len(losses) * 2 * 2 + 2, desc="train", file=sys.stderr, leave=False)
     for name, loss_fn in losses.items():
@@ -279,20 +320,29 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
             runs = {implementation: [] for implementation in IMPLEMENTATIONS}
             for _ in range(repeats):  # pairs, the reference first: a drift of the machine's speed hits both
                 for implementation in IMPLEMENTATIONS:
-                    runs[implementation].append(_updates_per_s(fresh_model(name, implementation), loss_fn, batch, precision,
-                                                               off_cfg, device, steps, warmup))  # fmt: skip
+                    runs[implementation].append(
+                        _updates_per_s(
+                            fresh_model(name, implementation), loss_fn, batch, precision, off_cfg, device, steps, warmup
+                        )
+                    )
                     bar.update()
             for implementation, rows in runs.items():
-                rates[f"{cell}_{implementation}"] = {"updates_per_s": float(np.median([r["updates_per_s"] for r in rows])),
-                                                     "runs": rows}  # fmt: skip
-            speedups[cell] = float(np.median([fast["updates_per_s"] / ref["updates_per_s"]
-                                              for ref, fast in zip(runs["reference"], runs["fast"])]))  # fmt: skip
+                rates[f"{cell}_{implementation}"] = {
+                    "updates_per_s": float(np.median([r["updates_per_s"] for r in rows])),
+                    "runs": rows,
+                }
+            speedups[cell] = float(
+                np.median(
+                    [fast["updates_per_s"] / ref["updates_per_s"] for ref, fast in zip(runs["reference"], runs["fast"])]
+                )
+            )
     iteration = {}
     source = _orca_source(offline_episodes, sim_cfg, off_cfg)
     on_cfg = config.online_config(params["online"], batch_size=batch_size)
     for implementation in IMPLEMENTATIONS:
-        iteration[implementation] = _online_iteration_seconds(implementation, iterations, source, sim_cfg, off_cfg,
-                                                              on_cfg)  # fmt: skip
+        iteration[implementation] = _online_iteration_seconds(
+            implementation, iterations, source, sim_cfg, off_cfg, on_cfg
+        )
         bar.update()
     bar.close()
     dt = fresh_model("dt", off_cfg.implementation).eval()
@@ -302,24 +352,39 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     seconds = time.perf_counter() - start
     precision = off_cfg.precision
     out = {
-        "benchmark": "train", "device": str(device), "batch_size": batch_size, "torch_threads": torch.get_num_threads(),
+        "benchmark": "train",
+        "device": str(device),
+        "batch_size": batch_size,
+        "torch_threads": torch.get_num_threads(),
         "bf16_native": device.type != "cpu" or cpu_multiplies_bf16(),
-        "precision": precision, "dt_speedup": speedups[f"dt_{precision}"], "rtgp_speedup": speedups[f"rtgp_{precision}"],
+        "precision": precision,
+        "dt_speedup": speedups[f"dt_{precision}"],
+        "rtgp_speedup": speedups[f"rtgp_{precision}"],
         "rtgp_last_step_speedup": speedups[f"rtgp_last_step_{precision}"],
         "online_iteration_speedup": iteration["reference"] / iteration["fast"],
-        "online_iteration_seconds": iteration, "online_iterations": iterations, "offline_episodes": offline_episodes,
-        "speedups": speedups, "updates": rates, "cql_updates_per_s": _cql_updates_per_s(steps, warmup)["updates_per_s"],
-        "eval_episodes": eval_episodes, "eval_seconds": seconds, "eval_episodes_per_s": eval_episodes / seconds,
+        "online_iteration_seconds": iteration,
+        "online_iterations": iterations,
+        "offline_episodes": offline_episodes,
+        "speedups": speedups,
+        "updates": rates,
+        "cql_updates_per_s": _cql_updates_per_s(steps, warmup)["updates_per_s"],
+        "eval_episodes": eval_episodes,
+        "eval_seconds": seconds,
+        "eval_episodes_per_s": eval_episodes / seconds,
         "eval_env_steps_per_s": result.summary["transitions"] / seconds,
-    }  # fmt: skip
+    }
     print(f"{'updates/s at batch ' + str(batch_size):24} {'reference':>10} {'fast':>10} {'speedup':>8}")
     for key, ratio in speedups.items():
         ref, fast = rates[f"{key}_reference"]["updates_per_s"], rates[f"{key}_fast"]["updates_per_s"]
         print(f"{key:24} {ref:>10.2f} {fast:>10.2f} {ratio:>8.2f}")
-    print(f"{'online iteration, s':24} {iteration['reference']:>10.1f} {iteration['fast']:>10.1f} "
-          f"{out['online_iteration_speedup']:>8.2f}")
-    print(f"CQL {out['cql_updates_per_s']:.2f} updates/s; DT evaluation {out['eval_episodes_per_s']:.1f} episodes/s "
-          f"({device}, {out['torch_threads']} torch threads, native bf16 matrix products: {out['bf16_native']})")  # fmt: skip
+    print(
+        f"{'online iteration, s':24} {iteration['reference']:>10.1f} {iteration['fast']:>10.1f} "
+        f"{out['online_iteration_speedup']:>8.2f}"
+    )
+    print(
+        f"CQL {out['cql_updates_per_s']:.2f} updates/s; DT evaluation {out['eval_episodes_per_s']:.1f} episodes/s "
+        f"({device}, {out['torch_threads']} torch threads, native bf16 matrix products: {out['bf16_native']})"
+    )
     return out
 
 
@@ -384,9 +449,14 @@ def _cql_updates_per_s(steps: int, warmup: int) -> dict:
     learner = cql.CQL(cql_cfg, 65, 2, 1.0, device)
     rng = torch.Generator().manual_seed(0)
     b = cql_cfg.batch_size
-    batch = {"states": torch.randn(b, 65, generator=rng), "actions": torch.rand(b, 2, generator=rng) * 2 - 1,
-             "rewards": torch.zeros(b), "next_states": torch.randn(b, 65, generator=rng), "terminated": torch.zeros(b)}
-    batch = {k: v.to(device) for k, v in batch.items()}  # fmt: skip
+    batch = {
+        "states": torch.randn(b, 65, generator=rng),
+        "actions": torch.rand(b, 2, generator=rng) * 2 - 1,
+        "rewards": torch.zeros(b),
+        "next_states": torch.randn(b, 65, generator=rng),
+        "terminated": torch.zeros(b),
+    }
+    batch = {k: v.to(device) for k, v in batch.items()}
 
     def run(count):
         for _ in range(count):
@@ -431,16 +501,22 @@ def baselines(batch_sizes=(32,), steps=None, warmup=1, min_seconds=2.0):
                     choices.append(int(np.argmax(scores)))
 
         reference = _timed(one_at_a_time, 1, 0, 0.0)
-        rates = {"batched_decisions_per_s": b * batched["steps"] / batched["seconds"],
-                 "reference_decisions_per_s": b * reference["steps"] / reference["seconds"],
-                 "same_choices": bool(np.array_equal(choices, policy.scores(obs).argmax(axis=1)))}  # fmt: skip
+        rates = {
+            "batched_decisions_per_s": b * batched["steps"] / batched["seconds"],
+            "reference_decisions_per_s": b * reference["steps"] / reference["seconds"],
+            "same_choices": bool(np.array_equal(choices, policy.scores(obs).argmax(axis=1))),
+        }
         rates["ratio"] = rates["batched_decisions_per_s"] / rates["reference_decisions_per_s"]
         out["methods"][method] = rates
-        print(f"{method:8} batched {rates['batched_decisions_per_s']:,.1f} decisions/s, one action at a time "
-              f"{rates['reference_decisions_per_s']:,.2f}: ratio {rates['ratio']:.0f}")
+        print(
+            f"{method:8} batched {rates['batched_decisions_per_s']:,.1f} decisions/s, one action at a time "
+            f"{rates['reference_decisions_per_s']:,.2f}: ratio {rates['ratio']:.0f}"
+        )
     out["ppo"] = _ppo_steps_per_s(steps, warmup, min_seconds)
-    print(f"DS-RNN PPO {out['ppo']['collect_steps_per_s']:,.0f} env steps/s collecting, "
-          f"{out['ppo']['train_steps_per_s']:,.0f} with the updates")  # fmt: skip
+    print(
+        f"DS-RNN PPO {out['ppo']['collect_steps_per_s']:,.0f} env steps/s collecting, "
+        f"{out['ppo']['train_steps_per_s']:,.0f} with the updates"
+    )
     return out
 
 
@@ -458,13 +534,21 @@ def _ppo_steps_per_s(rollouts, warmup: int, min_seconds: float) -> dict:
     opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate, eps=1e-5)
     collector, rng = ppo.Collector(model, sim_cfg, cfg), np.random.default_rng(0)
     collect = _timed(lambda n: [collector.collect() for _ in range(n)], rollouts, warmup, min_seconds)
-    train = _timed(lambda n: [ppo.update(model, opt, collector.collect(), cfg, rng) for _ in range(n)], rollouts,
-                   warmup, min_seconds)  # fmt: skip
+    train = _timed(
+        lambda n: [ppo.update(model, opt, collector.collect(), cfg, rng) for _ in range(n)],
+        rollouts,
+        warmup,
+        min_seconds,
+    )
     per_rollout = cfg.n_envs * cfg.n_steps
-    return {"n_envs": cfg.n_envs, "n_steps": cfg.n_steps, "rollouts_collected": collect["steps"],
-            "rollouts_trained": train["steps"],
-            "collect_steps_per_s": per_rollout * collect["steps"] / collect["seconds"],
-            "train_steps_per_s": per_rollout * train["steps"] / train["seconds"]}  # fmt: skip
+    return {
+        "n_envs": cfg.n_envs,
+        "n_steps": cfg.n_steps,
+        "rollouts_collected": collect["steps"],
+        "rollouts_trained": train["steps"],
+        "collect_steps_per_s": per_rollout * collect["steps"] / collect["seconds"],
+        "train_steps_per_s": per_rollout * train["steps"] / train["seconds"],
+    }
 
 
 BENCHMARKS = {"sim": sim, "train": train, "baselines": baselines}
@@ -481,7 +565,9 @@ def main(argv=None) -> dict:
     parser.add_argument("--min-seconds", type=float, help="timed seconds aimed at per measurement (sim: 2)")
     parser.add_argument("--eval-episodes", type=int, help="test scenarios of the evaluation throughput (train: 500)")
     parser.add_argument("--iterations", type=int, help="timed OTOFRL online iterations per implementation (train: 1)")
-    parser.add_argument("--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 10⁴)")
+    parser.add_argument(
+        "--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 10⁴)"
+    )
     parser.add_argument("--repeats", type=int, help="timed pairs (reference, fast) per cell (train: 3)")
     parser.add_argument("--out", type=Path, help="also write the JSON to this file (a temporary file, then renamed)")
     args = parser.parse_args(argv)
@@ -489,11 +575,13 @@ def main(argv=None) -> dict:
     options = {k: v for k, v in vars(args).items() if k not in ("name", "out") and v is not None}
     foreign = sorted(set(options) - set(inspect.signature(BENCHMARKS[args.name]).parameters))
     if foreign:
-        parser.error(f"{', '.join('--' + k.replace('_', '-') for k in foreign)}: not an option of the {args.name} benchmark")
+        parser.error(
+            f"{', '.join('--' + k.replace('_', '-') for k in foreign)}: not an option of the {args.name} benchmark"
+        )
     result = BENCHMARKS[args.name](**options)
     print(json.dumps(result, sort_keys=True))
     if args.out is not None:
-        config.write_text_atomic(args.out, json.dumps(result, sort_keys=True, indent=1) + "\n")
+        write_text_atomic(args.out, json.dumps(result, sort_keys=True, indent=1) + "\n")
     return result
 
 

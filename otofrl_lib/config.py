@@ -8,13 +8,11 @@ what is allowed. Derived values are properties, never stored twice.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import os
-import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, TypeVar
 
 import yaml
 
@@ -68,7 +66,8 @@ def validate(cfg: T, section: str) -> T:
             raise ConfigError(f"{key} = {value!r}: expected {expected.__name__}")
         if expected is tuple:
             if not isinstance(value, (list, tuple)) or not all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value):
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value
+            ):
                 raise ConfigError(f"{key} = {value!r}: expected a list of finite numbers")
             value = tuple(float(x) for x in value)
             object.__setattr__(cfg, f.name, value)
@@ -86,8 +85,11 @@ def validate(cfg: T, section: str) -> T:
 def from_dict(cls: type[T], values: dict | None, section: str, overrides: dict | None = None) -> T:
     """Build ``cls`` from a (possibly partial) dict and keyword ``overrides``, rejecting unknown keys by name."""
     if values is not None and not isinstance(values, dict):
-        hint = (" (papermill's -p passes a string; give a section as YAML with -y, e.g. -y 'dataset: {n_episodes: 8}')"
-                if isinstance(values, str) else "")  # fmt: skip
+        hint = (
+            " (papermill's -p passes a string; give a section as YAML with -y, e.g. -y 'dataset: {n_episodes: 8}')"
+            if isinstance(values, str)
+            else ""
+        )
         raise ConfigError(f"section '{section}' = {values!r}: expected a mapping of keys to values{hint}")
     values = {**(values or {}), **(overrides or {})}
     names = {f.name for f in dataclasses.fields(cls)}
@@ -109,34 +111,6 @@ def load_params(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
     return data
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` through a temporary file and a rename, so a reader never sees half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    """JSON (sorted keys, indented) written as ``write_text_atomic`` does."""
-    return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n")
-
-
-def _jsonable(obj):
-    if dataclasses.is_dataclass(obj):
-        return dataclasses.asdict(obj)
-    if hasattr(obj, "tolist"):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 SCENARIOS = ("circle_crossing",)
@@ -162,7 +136,9 @@ class SimConfig:
     discomfort_dist: float = non_negative("m; the d_min threshold of eq. (5)", 0.2)
     collision_penalty: float = plain("reward on collision, eq. (5)", -0.25)
     success_reward: float = plain("reward on reaching the goal; see README 'Interpretation'", 1.0)
-    discomfort_factor: float = non_negative("reward (d_min - discomfort_dist) * factor; CrowdNav 0.5 * dt; see README", 0.125)
+    discomfort_factor: float = non_negative(
+        "reward (d_min - discomfort_dist) * factor; CrowdNav 0.5 * dt; see README", 0.125
+    )
     human_safety_space: float = non_negative("m; added to radii in the humans' ORCA", 0.0)
     orca_neighbor_dist: float = positive("m; RVO2 neighborDist", 10.0)
     orca_max_neighbors: int = positive("RVO2 maxNeighbors", 10)
@@ -186,15 +162,20 @@ class SimConfig:
         a, rho = math.sqrt(2) * self.human_v_pref / 2, self.human_radius + self.discomfort_dist / 2
         annulus = math.pi * ((self.circle_radius + a + rho) ** 2 - max(0.0, self.circle_radius - a - rho) ** 2)
         if 2 * self.n_humans * math.pi * rho**2 > annulus:
-            raise ConfigError(f"{section}: {self.n_humans} humans' starts and goals, {2 * rho:g} m apart "
-                              f"(2 human_radius + discomfort_dist), do not fit around a circle of radius "
-                              f"{self.circle_radius} (n_humans, human_radius, discomfort_dist, circle_radius)")  # fmt: skip
+            raise ConfigError(
+                f"{section}: {self.n_humans} humans' starts and goals, {2 * rho:g} m apart "
+                f"(2 human_radius + discomfort_dist), do not fit around a circle of radius "
+                f"{self.circle_radius} (n_humans, human_radius, discomfort_dist, circle_radius)"
+            )
         # A human must keep r_r + r_h + d from the robot's start (0, -R) and goal (0, R); the annulus
         # point farthest from both is (R + a, 0).
-        if self.robot_radius + self.human_radius + self.discomfort_dist > math.hypot(self.circle_radius + a,
-                                                                                     self.circle_radius):
-            raise ConfigError(f"{section}.robot_radius = {self.robot_radius}: no human can start clear of the robot's "
-                              f"start and goal on a circle of radius {self.circle_radius}")  # fmt: skip
+        if self.robot_radius + self.human_radius + self.discomfort_dist > math.hypot(
+            self.circle_radius + a, self.circle_radius
+        ):
+            raise ConfigError(
+                f"{section}.robot_radius = {self.robot_radius}: no human can start clear of the robot's "
+                f"start and goal on a circle of radius {self.circle_radius}"
+            )
 
 
 def sim_config(values: dict | None = None, **overrides) -> SimConfig:
@@ -239,37 +220,60 @@ def eval_config(values: dict | None = None, **overrides) -> EvalConfig:
 class OfflineConfig:
     """Offline pre-training of the DT and the RTGP (Algorithm 1, the offline loop; paper, Training Settings)."""
 
-    updates: int = positive("iterations of the offline loop; each updates DT and RTGP once (paper: 'until convergence')", 10_000)
+    updates: int = positive(
+        "iterations of the offline loop; each updates DT and RTGP once (paper: 'until convergence')", 10_000
+    )
     batch_size: int = positive("windows per update (paper: 256)", 256)
     learning_rate: float = positive("LAMB step size (paper: 5e-4)", 5e-4)
     weight_decay: float = non_negative("LAMB weight decay (online-dt's value)", 1e-4)
     warmup_updates: int = non_negative("linear learning-rate warm-up (Chen et al.; online-dt)", 1000)
     grad_clip: float = positive("gradient-norm clip (online-dt's 0.25)", 0.25)
-    gamma: float = _field(0.99, "discount of the return tokens and of the RTGP's Monte Carlo target (paper: 0.99)",
-                          lambda v: 0 < v <= 1, "(0, 1]")
+    gamma: float = _field(
+        0.99,
+        "discount of the return tokens and of the RTGP's Monte Carlo target (paper: 0.99)",
+        lambda v: 0 < v <= 1,
+        "(0, 1]",
+    )
     context: int = positive("K, steps of history (paper: 20)", 20)
     hidden: int = positive("embedding width (paper: 128)", 128)
     dt_layers: int = positive("GPT blocks of the DT", 3)
     dt_heads: int = positive("attention heads of the DT", 1)
     rtgp_heads: int = positive("attention heads of the RTGP's spatial and temporal blocks", 4)
     dropout: float = _field(0.1, "dropout in both networks", lambda v: 0 <= v < 1, "[0, 1)")
-    holdout_fraction: float = _field(0.05, "last episodes held out to measure the RTGP's error", lambda v: 0 <= v < 1, "[0, 1)")
-    target_return_quantile: float = _field(1.0, "the DT baseline's fixed target: this quantile of the dataset's "
-                                           "initial returns-to-go (1.0: the best)", lambda v: 0 <= v <= 1, "[0, 1]")
+    holdout_fraction: float = _field(
+        0.05, "last episodes held out to measure the RTGP's error", lambda v: 0 <= v < 1, "[0, 1)"
+    )
+    target_return_quantile: float = _field(
+        1.0,
+        "the DT baseline's fixed target: this quantile of the dataset's initial returns-to-go (1.0: the best)",
+        lambda v: 0 <= v <= 1,
+        "[0, 1]",
+    )
     eval_every: int = positive("updates between validation rollouts of the DT (learning curve)", 1000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive("updates between checkpoints (resume point)", 500)
     seed: int = non_negative("seed of batch sampling, initialisation and dropout", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
-    precision: str = one_of("matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', or "
-                            "'bf16' autocast (fp32 weights, losses and action distributions; README)", "fp32",
-                            ("fp32", "bf16"))  # fmt: skip
-    implementation: str = one_of("how the DT and the RTGP compute, offline and online: 'fast' (fused projections, "
-                                 "cheaper dropout masks) or 'reference' (the equations as written); the same "
-                                 "functions, other dropout draws (README)", "fast", IMPLEMENTATIONS)  # fmt: skip
-    state_encoder: str = one_of("the DT's state embedding: 'flat', the paper's (65, 128) layer, or 'set', a per-human "
-                                "network pooled by mean and max with the robot's features (the benchmark's set-DT, "
-                                "beyond the paper)", "flat", STATE_ENCODERS)  # fmt: skip
+    precision: str = one_of(
+        "matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', or "
+        "'bf16' autocast (fp32 weights, losses and action distributions; README)",
+        "fp32",
+        ("fp32", "bf16"),
+    )
+    implementation: str = one_of(
+        "how the DT and the RTGP compute, offline and online: 'fast' (fused projections, "
+        "cheaper dropout masks) or 'reference' (the equations as written); the same "
+        "functions, other dropout draws (README)",
+        "fast",
+        IMPLEMENTATIONS,
+    )
+    state_encoder: str = one_of(
+        "the DT's state embedding: 'flat', the paper's (65, 128) layer, or 'set', a per-human "
+        "network pooled by mean and max with the robot's features (the benchmark's set-DT, "
+        "beyond the paper)",
+        "flat",
+        STATE_ENCODERS,
+    )
 
 
 def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:
@@ -284,14 +288,24 @@ class OnlineConfig:
     parameter, and README "Interpretation of the paper" says why each default was picked.
     """
 
-    transitions: int = positive("online budget in environment transitions; 5e4 fits the paper's eta values (README)", 50_000)
+    transitions: int = positive(
+        "online budget in environment transitions; 5e4 fits the paper's eta values (README)", 50_000
+    )
     episodes_per_iteration: int = positive("episodes rolled out in parallel per iteration (the paper: 1)", 8)
-    first_scenario: int = non_negative("first training-split scenario index played online (the dataset uses 0..n-1)", 100_000)
+    first_scenario: int = non_negative(
+        "first training-split scenario index played online (the dataset uses 0..n-1)", 100_000
+    )
     replay_capacity: int = positive("D_o capacity in transitions, FIFO by whole episodes (paper: 10^5)", 100_000)
-    online_fraction: float = _field(0.5, "share of each mini-batch drawn from D_o once it holds data; the rest from D_p",
-                                    lambda v: 0 <= v <= 1, "[0, 1]")
+    online_fraction: float = _field(
+        0.5,
+        "share of each mini-batch drawn from D_o once it holds data; the rest from D_p",
+        lambda v: 0 <= v <= 1,
+        "[0, 1]",
+    )
     priority_return: float = non_negative("priority weight of a successful episode's normalised return", 1.0)
-    priority_risk: float = non_negative("priority weight of the share of steps with d_min < discomfort_dist or collision", 1.0)
+    priority_risk: float = non_negative(
+        "priority weight of the share of steps with d_min < discomfort_dist or collision", 1.0
+    )
     priority_error: float = non_negative("priority weight of the RTGP's relative |R̂ - G| (uncertain, novel)", 1.0)
     batch_size: int = positive("windows per update (paper: 256)", 256)
     dt_updates_per_iteration: int = positive("DT (and ODT) updates per iteration: the slow timescale", 50)
@@ -299,7 +313,9 @@ class OnlineConfig:
     dt_learning_rate: float = positive("LAMB step size of the DT online (slow)", 1e-4)
     rtgp_learning_rate: float = positive("LAMB step size of the RTGP online (fast)", 5e-4)
     use_rtgp: bool = plain("return tokens from the RTGP while acting; False: the DT's fixed target (ablation)", True)
-    odt_online_target_scale: float = positive("ODT explores with this multiple of its evaluation target (online-dt: 2)", 2.0)
+    odt_online_target_scale: float = positive(
+        "ODT explores with this multiple of its evaluation target (online-dt: 2)", 2.0
+    )
     odt_init_temperature: float = positive("ODT's initial entropy temperature (online-dt: 0.1)", 0.1)
     odt_temperature_learning_rate: float = positive("Adam step size of ODT's log-temperature (online-dt: 1e-4)", 1e-4)
     eval_every: int = positive("iterations between validation rollouts (learning curves)", 20)
@@ -335,24 +351,40 @@ class CQLConfig:
     budget, batch and discount are our algorithm's ("the same dataset and training parameters").
     """
 
-    updates: int = positive("gradient steps (paper: our algorithm's 10^4 offline updates; the authors run 10^6)", 10_000)
+    updates: int = positive(
+        "gradient steps (paper: our algorithm's 10^4 offline updates; the authors run 10^6)", 10_000
+    )
     batch_size: int = positive("transitions per update (paper: 256)", 256)
     hidden: int = positive("width of every hidden layer, actor and critics (CQL: 256)", 256)
     layers: int = positive("hidden layers of the actor and of each critic (CQL: 3)", 3)
-    actor_learning_rate: float = positive("Adam step size of the actor and of the entropy temperature (CQL: 1e-4)", 1e-4)
+    actor_learning_rate: float = positive(
+        "Adam step size of the actor and of the entropy temperature (CQL: 1e-4)", 1e-4
+    )
     critic_learning_rate: float = positive("Adam step size of the critics (CQL: 3e-4)", 3e-4)
     gamma: float = _field(0.99, "discount per step (paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
     tau: float = _field(0.005, "soft target-network update rate (CQL: 5e-3)", lambda v: 0 < v <= 1, "(0, 1]")
-    cql_alpha: float = non_negative("weight of the conservative penalty (CQL, locomotion: 5); the Lagrangian's start", 5.0)
+    cql_alpha: float = non_negative(
+        "weight of the conservative penalty (CQL, locomotion: 5); the Lagrangian's start", 5.0
+    )
     cql_samples: int = positive("random and policy actions per state in the log-sum-exp (CQL: 10)", 10)
     cql_temperature: float = positive("temperature of the log-sum-exp (CQL: 1)", 1.0)
-    lagrange: bool = plain("tune the penalty weight by dual descent towards target_action_gap (CQL's Lagrangian variant)", False)
-    target_action_gap: float = plain("the Lagrangian's threshold tau on the penalty (CQL: 5 on locomotion rewards)", 5.0)
-    bc_updates: int = non_negative("first updates whose actor loss is behaviour cloning (CQL's policy_eval_start; "
-                                   "here our algorithm's 1000 warm-up updates)", 1_000)
+    lagrange: bool = plain(
+        "tune the penalty weight by dual descent towards target_action_gap (CQL's Lagrangian variant)", False
+    )
+    target_action_gap: float = plain(
+        "the Lagrangian's threshold tau on the penalty (CQL: 5 on locomotion rewards)", 5.0
+    )
+    bc_updates: int = non_negative(
+        "first updates whose actor loss is behaviour cloning (CQL's policy_eval_start; "
+        "here our algorithm's 1000 warm-up updates)",
+        1_000,
+    )
     standardize_states: bool = plain("standardise states by the dataset's mean and std (CORL's normalize)", True)
-    reward_scale: float = positive("rewards are multiplied by this in the Bellman target (1: the paper's rewards; the "
-                                   "benchmark's 'CQL (rewards x10)' variant: CORL's antmaze scale, README)", 1.0)
+    reward_scale: float = positive(
+        "rewards are multiplied by this in the Bellman target (1: the paper's rewards; the "
+        "benchmark's 'CQL (rewards x10)' variant: CORL's antmaze scale, README)",
+        1.0,
+    )
     eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 5_000)
@@ -373,7 +405,9 @@ class ValueRLConfig:
     """
 
     il_episodes: int = positive("ORCA demonstrations for imitation learning (CrowdNav: 3000)", 3000)
-    il_safety_space: float = non_negative("m; the demonstrating ORCA robot's safety space (CrowdNav, invisible robot: 0.15)", 0.15)
+    il_safety_space: float = non_negative(
+        "m; the demonstrating ORCA robot's safety space (CrowdNav, invisible robot: 0.15)", 0.15
+    )
     il_epochs: int = positive("passes over the demonstrations (CrowdNav: 50)", 50)
     il_learning_rate: float = positive("SGD step size, momentum 0.9, of imitation (CrowdNav: 0.01)", 0.01)
     rl_learning_rate: float = positive("SGD step size, momentum 0.9, of RL (CrowdNav: 0.001)", 0.001)
@@ -385,7 +419,9 @@ class ValueRLConfig:
     epsilon_start: float = _field(0.5, "initial exploration rate (CrowdNav: 0.5)", lambda v: 0 <= v <= 1, "[0, 1]")
     epsilon_end: float = _field(0.1, "final exploration rate (CrowdNav: 0.1)", lambda v: 0 <= v <= 1, "[0, 1]")
     epsilon_decay: int = positive("episodes of the linear decay (CrowdNav: 4000)", 4000)
-    gamma: float = _field(0.9, "discount per second at v_pref, exponent dt * v_pref (CrowdNav: 0.9)", lambda v: 0 < v <= 1, "(0, 1]")
+    gamma: float = _field(
+        0.9, "discount per second at v_pref, exponent dt * v_pref (CrowdNav: 0.9)", lambda v: 0 < v <= 1, "(0, 1]"
+    )
     n_envs: int = positive("episodes explored in parallel, and demonstrations rolled out in parallel", 32)
     first_scenario: int = non_negative("first training-split scenario index of demonstrations and RL episodes", 200_000)
     eval_every: int = positive("RL episodes between validation rollouts (learning curve)", 1000)
@@ -417,20 +453,26 @@ class PPOConfig:
     gae_lambda: float = _field(0.95, "GAE lambda (the authors: 0.95)", lambda v: 0 <= v <= 1, "[0, 1]")
     potential_factor: float = non_negative(
         "weight of DS-RNN's progress term, paid per metre gained towards the goal on the steps where eq. 5 pays "
-        "nothing; training only, 0 turns it off (the authors' holonomic value; see README)", 2.0)
+        "nothing; training only, 0 turns it off (the authors' holonomic value; see README)",
+        2.0,
+    )
     first_scenario: int = non_negative("first training-split scenario index played", 300_000)
     eval_every: int = positive("updates between validation rollouts (learning curve)", 200)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint: str = one_of("the model evaluated: the one with the best validation success, or the last",
-                             "best_validation", ("best_validation", "last"))
+    checkpoint: str = one_of(
+        "the model evaluated: the one with the best validation success, or the last",
+        "best_validation",
+        ("best_validation", "last"),
+    )
     checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 100)
     seed: int = non_negative("seed of initialisation, sampling and mini-batches", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
     def check(self, section: str) -> None:
         if self.n_envs % self.minibatches:
-            raise ConfigError(f"{section}.n_envs = {self.n_envs} is not divisible by {section}.minibatches = "
-                              f"{self.minibatches}")  # fmt: skip
+            raise ConfigError(
+                f"{section}.n_envs = {self.n_envs} is not divisible by {section}.minibatches = {self.minibatches}"
+            )
 
 
 def ppo_config(values: dict | None = None, **overrides) -> PPOConfig:
@@ -456,8 +498,9 @@ def results_config(values: dict | None = None, **overrides) -> ResultsConfig:
 class RealWorldConfig:
     """Notebook 06: the trained methods among recorded pedestrians, and a robot log's radar map."""
 
-    trajectories: str = plain("ETH/UCY trajectory file, relative to the repository root",
-                              "data/pedestrians/crowds_zara01.txt")
+    trajectories: str = plain(
+        "ETH/UCY trajectory file, relative to the repository root", "data/pedestrians/crowds_zara01.txt"
+    )
     frame_rate: float = positive("frames per second of the file's frame numbers (ETH/UCY: 25)", 25.0)
     windows: int = positive("episodes: windows of the recording, each sim.max_steps long (issue: >= 100)", 100)
     seed: int = non_negative("seed of the windows' starts and the robot's crossing directions", 0)
@@ -482,14 +525,25 @@ BEHAVIOURS = ("orca", "sarl")
 class DatasetVariantConfig:
     """A dataset of the benchmark beyond the paper: a behaviour policy, its noise, its size (``datasets.<name>``)."""
 
-    behaviour: str = one_of("the behaviour policy: the ORCA robot (safety_spaces) or the trained SARL policy "
-                            "(its tracked checkpoint)", "orca", BEHAVIOURS)  # fmt: skip
-    safety_spaces: tuple = non_negative_floats("m; ORCA's safety spaces, each collecting an equal share of the "
-                                               "transitions (ORCA only)", (0.02,))  # fmt: skip
-    action_noise: float = non_negative("std of N(0, s) added to each velocity component, clipped to [-v_max, v_max]; "
-                                       "the noisy action is executed and recorded", 0.0)  # fmt: skip
-    epsilon: float = _field(0.0, "SARL only: share of steps taking one of its 81 actions uniformly at random",
-                            lambda v: 0 <= v <= 1, "[0, 1]")
+    behaviour: str = one_of(
+        "the behaviour policy: the ORCA robot (safety_spaces) or the trained SARL policy (its tracked checkpoint)",
+        "orca",
+        BEHAVIOURS,
+    )
+    safety_spaces: tuple = non_negative_floats(
+        "m; ORCA's safety spaces, each collecting an equal share of the transitions (ORCA only)", (0.02,)
+    )
+    action_noise: float = non_negative(
+        "std of N(0, s) added to each velocity component, clipped to [-v_max, v_max]; "
+        "the noisy action is executed and recorded",
+        0.0,
+    )
+    epsilon: float = _field(
+        0.0,
+        "SARL only: share of steps taking one of its 81 actions uniformly at random",
+        lambda v: 0 <= v <= 1,
+        "[0, 1]",
+    )
     transitions: int = positive("transitions collected: whole episodes until at least this many", 500_000)
     first_scenario: int = non_negative("first training-split scenario index; each share plays the next ones", 1_000_000)
     batch_size: int = positive("environments simulated in parallel while collecting", 1024)
@@ -549,12 +603,16 @@ class IQLConfig:
     batch_size: int = positive("transitions per update (CORL: 256)", 256)
     hidden: int = positive("width of every hidden layer of the actor, the critics and the value (CORL: 256)", 256)
     layers: int = positive("hidden layers of each network (CORL: 2)", 2)
-    actor_learning_rate: float = positive("Adam step size of the actor, cosine-decayed over the updates (CORL: 3e-4)", 3e-4)
+    actor_learning_rate: float = positive(
+        "Adam step size of the actor, cosine-decayed over the updates (CORL: 3e-4)", 3e-4
+    )
     critic_learning_rate: float = positive("Adam step size of the twin critics (CORL: 3e-4)", 3e-4)
     value_learning_rate: float = positive("Adam step size of the value network (CORL: 3e-4)", 3e-4)
     gamma: float = _field(0.99, "discount per step (paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
     tau: float = _field(0.005, "soft target-network update rate (CORL: 5e-3)", lambda v: 0 < v <= 1, "(0, 1]")
-    expectile: float = _field(0.7, "expectile of the value regression (CORL's iql_tau: 0.7)", lambda v: 0 < v < 1, "(0, 1)")
+    expectile: float = _field(
+        0.7, "expectile of the value regression (CORL's iql_tau: 0.7)", lambda v: 0 < v < 1, "(0, 1)"
+    )
     beta: float = positive("inverse temperature of the advantage weights exp(beta A) (CORL: 3)", 3.0)
     max_weight: float = positive("advantage weights are clipped here (CORL's exp_adv_max: 100)", 100.0)
     standardize_states: bool = plain("standardise states by the dataset's mean and std (CORL's normalize)", True)

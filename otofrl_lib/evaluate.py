@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from otofrl_lib.config import EvalConfig, SimConfig, write_json_atomic
+from otofrl_lib.config import EvalConfig, SimConfig
 from otofrl_lib.data import stats
+from otofrl_lib.io import write_json_atomic
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import crowd, scenarios
@@ -77,8 +78,16 @@ def evaluate(
 ) -> Evaluation:
     """Roll ``policy`` out on the n scenarios of ``ev.split`` and measure everything."""
     seeds = scenarios.scenario_seed(ev.split, np.arange(ev.n_episodes))
-    return measure(policy, seeds, sim, batch_size=ev.batch_size, efficiency_unit=ev.efficiency_unit,
-                   transitions_consumed=transitions_consumed, keep_episodes=keep_episodes, progress=progress)  # fmt: skip
+    return measure(
+        policy,
+        seeds,
+        sim,
+        batch_size=ev.batch_size,
+        efficiency_unit=ev.efficiency_unit,
+        transitions_consumed=transitions_consumed,
+        keep_episodes=keep_episodes,
+        progress=progress,
+    )
 
 
 def measure(
@@ -103,8 +112,14 @@ def measure(
         if transitions_consumed is not None
         else None
     )
-    return Evaluation(policy.name, summary, per_episode, np.asarray(scenario_seeds), transitions_consumed,
-                      episodes if keep_episodes else [])  # fmt: skip
+    return Evaluation(
+        policy.name,
+        summary,
+        per_episode,
+        np.asarray(scenario_seeds),
+        transitions_consumed,
+        episodes if keep_episodes else [],
+    )
 
 
 def write_metrics(path: str | Path, evaluation: Evaluation) -> Path:
@@ -124,8 +139,13 @@ def load_summary(path: str | Path) -> tuple[str, dict]:
         raise ValueError(f"{path}: not a metrics file written by evaluate.write_metrics ({err})") from err
 
 
-_COLUMNS = (("Success", "success_rate", "pct"), ("Collision", "collision_rate", "pct"),
-            ("Time", "navigation_time", "2f"), ("Reward", "reward", "4f"), ("Efficiency", "efficiency", "3f"))  # fmt: skip
+_COLUMNS = (
+    ("Success", "success_rate", "pct"),
+    ("Collision", "collision_rate", "pct"),
+    ("Time", "navigation_time", "2f"),
+    ("Reward", "reward", "4f"),
+    ("Efficiency", "efficiency", "3f"),
+)
 
 
 def _fmt(value, kind: str) -> str:
@@ -151,8 +171,12 @@ def results_table(summaries: dict[str, dict], ablations: tuple[str, ...] = ()) -
         ours = [_fmt(summaries[m].get(key), kind) for _, key, kind in _COLUMNS]
         paper = [_fmt(v, kind) for v, (_, _, kind) in zip(PAPER_TABLE2.get(m, no_paper_row), _COLUMNS)]
         rows.append([m] + ours + paper)
-    md = "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-                   + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"  # fmt: skip
+    md = (
+        "\n".join(
+            ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
+        )
+        + "\n"
+    )
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["method"] + [k for _, k, _ in _COLUMNS] + [f"paper_{k}" for _, k, _ in _COLUMNS])

@@ -13,15 +13,25 @@ trained by notebooks 02 and 03 (stages ``offline`` and ``online``).
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import torch
 
-from otofrl_lib.config import (cql_config, dataset_config, eval_config, load_params, offline_config, online_variants,
-                               ppo_config, sim_config, value_rl_config)  # fmt: skip
+from otofrl_lib.config import (
+    cql_config,
+    dataset_config,
+    eval_config,
+    load_params,
+    offline_config,
+    online_variants,
+    ppo_config,
+    sim_config,
+    value_rl_config,
+)
 from otofrl_lib.data import dataset as offline_dataset
+from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.models.dsrnn import DSRNN
 from otofrl_lib.paths import minari_root, repo_root
 from otofrl_lib.policies import OrcaPolicy, Policy
@@ -59,7 +69,9 @@ class Method:
 
 
 def _orca(_, params: dict, root: Path) -> Policy:
-    return OrcaPolicy.from_sim(sim_config(params.get("sim")), safety_space=dataset_config(params.get("dataset")).safety_space)
+    return OrcaPolicy.from_sim(
+        sim_config(params.get("sim")), safety_space=dataset_config(params.get("dataset")).safety_space
+    )
 
 
 def _offline_models(state: dict, params: dict):
@@ -101,8 +113,15 @@ def _odt(state: dict, params: dict, root: Path) -> Policy:
     on = online_variants(params.get("online"), params.get("ablations"))["OTOFRL"]
     model = odt.build_odt(off, on, sim)
     model.load_state_dict(state["learner"]["odt"])
-    learner = odt.OdtLearner(model.eval(), off, on, learning_rate=on.dt_learning_rate, warmup_updates=0,
-                             eval_target=float(_offline_state(params, root)["target_return"]), max_steps=sim.max_steps)  # fmt: skip
+    learner = odt.OdtLearner(
+        model.eval(),
+        off,
+        on,
+        learning_rate=on.dt_learning_rate,
+        warmup_updates=0,
+        eval_target=float(_offline_state(params, root)["target_return"]),
+        max_steps=sim.max_steps,
+    )
     return learner.evaluator()
 
 
@@ -110,8 +129,9 @@ def _value(name: str) -> Callable[[dict, dict, Path], Policy]:
     def build(state: dict, params: dict, root: Path) -> Policy:
         network = value_rl.build_value(name)
         network.load_state_dict(state["value"])
-        return ValuePolicy(network.eval(), sim_config(params.get("sim")), value_rl_config(params.get("value_rl")).gamma,
-                           name=name)  # fmt: skip
+        return ValuePolicy(
+            network.eval(), sim_config(params.get("sim")), value_rl_config(params.get("value_rl")).gamma, name=name
+        )
 
     return build
 
@@ -156,23 +176,40 @@ def _validation(cfg):
 def _train_cql(params: dict, root: Path, progress: bool) -> TrainingRun:
     cfg = cql_config(params.get("cql"))
     episodes = offline_dataset.load(dataset_config(params.get("dataset")).dataset_id, minari_root(root))
-    return cql.train_cql(cql.transitions(episodes), sim_config(params.get("sim")), cfg,
-                         checkpoint=root / METHODS["CQL"].checkpoint, validation=_validation(cfg), progress=progress)  # fmt: skip
+    return cql.train_cql(
+        flat_transitions(episodes),
+        sim_config(params.get("sim")),
+        cfg,
+        checkpoint=root / METHODS["CQL"].checkpoint,
+        validation=_validation(cfg),
+        progress=progress,
+    )
 
 
 def _train_value(name: str) -> Callable[[dict, Path, bool], TrainingRun]:
     def train(params: dict, root: Path, progress: bool) -> TrainingRun:
         cfg = value_rl_config(params.get("value_rl"))
-        return value_rl.train_value_rl(name, sim_config(params.get("sim")), cfg, validation=_validation(cfg),
-                                       checkpoint=root / METHODS[name].checkpoint, progress=progress)  # fmt: skip
+        return value_rl.train_value_rl(
+            name,
+            sim_config(params.get("sim")),
+            cfg,
+            validation=_validation(cfg),
+            checkpoint=root / METHODS[name].checkpoint,
+            progress=progress,
+        )
 
     return train
 
 
 def _train_ds_rnn(params: dict, root: Path, progress: bool) -> TrainingRun:
     cfg = ppo_config(params.get("ppo"))
-    return ppo.train_ppo(sim_config(params.get("sim")), cfg, validation=_validation(cfg),
-                         checkpoint=root / METHODS["DS-RNN"].checkpoint, progress=progress)  # fmt: skip
+    return ppo.train_ppo(
+        sim_config(params.get("sim")),
+        cfg,
+        validation=_validation(cfg),
+        checkpoint=root / METHODS["DS-RNN"].checkpoint,
+        progress=progress,
+    )
 
 
 def _baseline_checkpoint(name: str) -> str:
@@ -186,19 +223,28 @@ def _online_checkpoint(name: str) -> str:
 ABLATIONS = ("OTOFRL (fixed RTG)", "OTOFRL (uniform sampling)", "OTOFRL (single timescale)")
 
 # The paper's order (Table II), then DT+RTGP and OTOFRL's ablations.
-METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("ORCA", "offline", None, _orca),
-    Method("LSTM-RL", "lstm_rl", _baseline_checkpoint("LSTM-RL"), _value("LSTM-RL"), _train_value("LSTM-RL"),
-           ("rl_loss",)),
-    Method("SARL", "sarl", _baseline_checkpoint("SARL"), _value("SARL"), _train_value("SARL"), ("rl_loss",)),
-    Method("DS-RNN", "ds_rnn", _baseline_checkpoint("DS-RNN"), _ds_rnn, _train_ds_rnn, ("value", "policy")),
-    Method("CQL", "cql", _baseline_checkpoint("CQL"), _cql, _train_cql, ("critic_loss", "penalty")),
-    Method("DT", "offline", OFFLINE_CHECKPOINT, _dt),
-    Method("ODT", "online", _online_checkpoint("ODT"), _odt),
-    Method("OTOFRL", "online", _online_checkpoint("OTOFRL"), _otofrl("OTOFRL")),
-    Method("DT+RTGP", "offline", OFFLINE_CHECKPOINT, _dt_rtgp),
-    *(Method(name, "online", _online_checkpoint(name), _otofrl(name)) for name in ABLATIONS),
-)}  # fmt: skip
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("ORCA", "offline", None, _orca),
+        Method(
+            "LSTM-RL",
+            "lstm_rl",
+            _baseline_checkpoint("LSTM-RL"),
+            _value("LSTM-RL"),
+            _train_value("LSTM-RL"),
+            ("rl_loss",),
+        ),
+        Method("SARL", "sarl", _baseline_checkpoint("SARL"), _value("SARL"), _train_value("SARL"), ("rl_loss",)),
+        Method("DS-RNN", "ds_rnn", _baseline_checkpoint("DS-RNN"), _ds_rnn, _train_ds_rnn, ("value", "policy")),
+        Method("CQL", "cql", _baseline_checkpoint("CQL"), _cql, _train_cql, ("critic_loss", "penalty")),
+        Method("DT", "offline", OFFLINE_CHECKPOINT, _dt),
+        Method("ODT", "online", _online_checkpoint("ODT"), _odt),
+        Method("OTOFRL", "online", _online_checkpoint("OTOFRL"), _otofrl("OTOFRL")),
+        Method("DT+RTGP", "offline", OFFLINE_CHECKPOINT, _dt_rtgp),
+        *(Method(name, "online", _online_checkpoint(name), _otofrl(name)) for name in ABLATIONS),
+    )
+}
 BASELINES = tuple(name for name, m in METHODS.items() if m.train is not None)
 
 
@@ -209,8 +255,9 @@ def method(name: str) -> Method:
     return METHODS[name]
 
 
-def load_policy(name: str, checkpoint: str | Path | None = None, *, params: dict | None = None,
-                root: str | Path | None = None) -> Policy:
+def load_policy(
+    name: str, checkpoint: str | Path | None = None, *, params: dict | None = None, root: str | Path | None = None
+) -> Policy:
     """The policy of method ``name`` from ``checkpoint``, built with ``params`` (the sections of
     params.yaml; default: the repository's). ``root``: where the pipeline's outputs are (default: the
     repository root); ``checkpoint`` defaults to the method's under it, and the online methods read
@@ -233,6 +280,7 @@ def train_baseline(name: str, params: dict, root: str | Path, *, progress: bool 
     resumed if a run was interrupted, returned as it is if it finished."""
     entry = method(name)
     if entry.train is None:
-        raise ValueError(f"{name} is trained by the {entry.stage!r} stage, not by train_baseline; "
-                         f"baselines: {', '.join(BASELINES)}")  # fmt: skip
+        raise ValueError(
+            f"{name} is trained by the {entry.stage!r} stage, not by train_baseline; baselines: {', '.join(BASELINES)}"
+        )
     return entry.train(params, Path(root), progress)

@@ -16,15 +16,15 @@ ODT); the baselines, which use neither network, as recorded.
 
 from __future__ import annotations
 
-import json
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import yaml
 
 from otofrl_lib import methods
 from otofrl_lib.config import load_params
+from otofrl_lib.io import read_json
 
 BENCH = "data/metrics/bench_train.json"
 # Online runs that never update the RTGP (the fixed-target ablation, ODT and its pre-training):
@@ -32,11 +32,21 @@ BENCH = "data/metrics/bench_train.json"
 DT_ONLY_RUNS = ("OTOFRL (fixed RTG)", "ODT", "odt_pretrain_seconds")
 
 
+def stages(root: Path) -> dict[str, dict]:
+    """``root``'s dvc.yaml stages as DVC resolves them, in the file's order: a ``foreach`` group's as ``group@key``,
+    its variables and items filled in."""
+    from dvc.parsing import DataResolver
+    from dvc.repo import Repo
+
+    with Repo(str(root)) as repo:
+        return DataResolver(repo, str(root), yaml.safe_load((root / "dvc.yaml").read_text())).resolve()["stages"]
+
+
 def _read(root: Path, path: str) -> dict:
     file = root / path
     if not file.is_file():
         raise FileNotFoundError(f"{file}: not found (run `dvc repro` for the stage that writes it)")
-    return json.loads(file.read_text())
+    return read_json(file)
 
 
 def _online_runs(root: Path) -> dict[str, float]:
@@ -54,14 +64,21 @@ def _baseline_seconds(name: str) -> Callable[[Path], float | None]:
     return lambda root: _read(root, f"data/metrics/{methods.slug(name)}_training.json")["train_seconds"]
 
 
-BENCHMARK = "benchmark_"  # the dataset benchmark's stages: one per dataset (notebook 07) and per online run (08)
+# The dataset benchmark's training groups: one stage per dataset (notebook 07) and per online run (08).
+BENCHMARK_GROUPS = ("benchmark", "benchmark_online")
 NOT_RUN = "not run yet"  # a benchmark stage whose record does not exist yet
+
+
+def _group(stage: str) -> str | None:
+    """The ``foreach`` group of a resolved stage name (``benchmark`` of ``benchmark@orca``), None for a lone stage."""
+    group, at, _ = stage.partition("@")
+    return group if at else None
 
 
 def _benchmark_seconds(stage: str, root: Path) -> float | str | None:
     """A benchmark stage's training time, from the record it declares as its metrics in dvc.yaml: a screening's
     sum over its runs (two rows of the DT family share one), an online run's time (ODT's pre-training with it)."""
-    metrics = yaml.safe_load((root / "dvc.yaml").read_text())["stages"][stage]["metrics"]
+    metrics = stages(root)[stage]["metrics"]
     path = next(iter(metrics[0])) if isinstance(metrics[0], dict) else metrics[0]
     if not (root / path).is_file():
         return NOT_RUN
@@ -87,7 +104,7 @@ def training_seconds(stage: str, root: Path) -> float | str | None:
     """The training time ``stage`` recorded (None: none recorded, for a run resumed from a checkpoint
     written before the clock existed; ``NOT_RUN``: a benchmark stage not run yet); 0 for a stage that
     trains nothing. The benchmark's DT family trains with ``benchmark.implementation`` (``fast``)."""
-    if stage.startswith(BENCHMARK):
+    if _group(stage) in BENCHMARK_GROUPS:
         return _benchmark_seconds(stage, root)
     return TRAINING_RECORDS[stage](root) if stage in TRAINING_RECORDS else 0.0
 
@@ -104,8 +121,9 @@ def projected_seconds(stage: str, root: Path, implementation: str) -> float | No
         bench = _read(root, BENCH)
         precision, seconds = bench["precision"], bench["online_iteration_seconds"]
         ratios = {"dt": 1.0 / bench["speedups"][f"dt_{precision}"], "otofrl": seconds["fast"] / seconds["reference"]}
-        return sum(value * ratios["dt" if name in DT_ONLY_RUNS else "otofrl"]
-                   for name, value in _online_runs(root).items())  # fmt: skip
+        return sum(
+            value * ratios["dt" if name in DT_ONLY_RUNS else "otofrl"] for name, value in _online_runs(root).items()
+        )
     return training_seconds(stage, root)
 
 
@@ -130,8 +148,8 @@ def _hours(seconds: float | None) -> str:
 
 
 def _options(stage: dict) -> tuple[list[str], list[str]]:
-    """What a notebook stage runs beyond params.yaml: its baseline or benchmark dataset, and its online runs."""
-    chosen = re.findall(r"-p (?:baseline|benchmark_dataset) (\S+)", stage["cmd"])
+    """What a stage runs beyond params.yaml: its baseline or benchmark dataset, and its online runs."""
+    chosen = re.findall(r"(?:-p baseline|-p benchmark_dataset|benchmark\.datasets) (\S+)", stage["cmd"])
     runs = re.search(r"runs: \[([^\]]+)\]", stage["cmd"])
     return chosen, [] if runs is None else [r.strip() for r in runs.group(1).split(",")]
 
@@ -145,18 +163,17 @@ def _generic(text: str, stage: dict) -> str:
 
 
 def _notebook(stage: dict) -> str | None:
-    found = re.search(r"notebooks/(\S+\.ipynb)", stage["cmd"])
-    return found.group(1) if found else None
+    """The notebook a stage runs, or its ``python -m`` module."""
+    found = re.search(r"notebooks/(\S+\.ipynb)|python -m (\S+)", stage["cmd"])
+    return None if found is None else found.group(1) or f"python -m {found.group(2)}"
 
 
-def _rows(stages: dict) -> list[list[str]]:
-    """The table's rows as groups of stage names: consecutive benchmark stages of one notebook (one per dataset,
-    or per online run) share a row; every other stage has its own."""
+def _rows(resolved: dict) -> list[list[str]]:
+    """The table's rows as lists of stage names: the stages of one ``foreach`` group (one per dataset, or per
+    online run) share a row; every other stage has its own."""
     rows: list[list[str]] = []
-    for name, stage in stages.items():
-        previous = rows[-1][0] if rows else ""
-        if (name.startswith(BENCHMARK) and previous.startswith(BENCHMARK)
-                and _notebook(stage) == _notebook(stages[previous])):  # fmt: skip
+    for name in resolved:
+        if rows and _group(name) is not None and _group(name) == _group(rows[-1][0]):
             rows[-1].append(name)
         else:
             rows.append([name])
@@ -179,41 +196,44 @@ def _times(names: list[str], root: Path) -> tuple[str, str, float, float]:
     return _hours(sum(recorded)) + suffix + count, _hours(sum(fast)), sum(recorded), sum(fast)
 
 
-def _row(names: list[str], stages: dict) -> list[str]:
-    """A row's first three cells: its stage (or the pattern of its stages' names), notebook with the datasets,
-    baselines or runs it is run with, and what it writes."""
-    options = [_options(stages[name]) for name in names]
+def _row(names: list[str], resolved: dict) -> list[str]:
+    """A row's first three cells: its stage (or the pattern of its stages' names), notebook (or module) with the
+    datasets, baselines or runs it is run with, and what it writes."""
+    options = [_options(resolved[name]) for name in names]
     chosen = list(dict.fromkeys(v for c, _ in options for v in c))
     runs = list(dict.fromkeys(r for _, rs in options for r in rs))
     if len(names) == 1:
-        label, writes = f"`{names[0]}`", _outputs(stages[names[0]])
+        label, writes = f"`{names[0]}`", _outputs(resolved[names[0]])
     else:
-        label = f"`{_generic(names[0], stages[names[0]])}` ×{len(names)}"
-        fullest = sorted(names, key=lambda n: -len(_outputs(stages[n])))  # the stages that write the most first
-        writes = list(dict.fromkeys(_generic(o, stages[n]) for n in fullest for o in _outputs(stages[n])))
+        label = f"`{_generic(names[0], resolved[names[0]])}` ×{len(names)}"
+        fullest = sorted(names, key=lambda n: -len(_outputs(resolved[n])))  # the stages that write the most first
+        writes = list(dict.fromkeys(_generic(o, resolved[n]) for n in fullest for o in _outputs(resolved[n])))
     shown = ", ".join(f"`{v}`" for v in chosen) + ("; " + ", ".join(runs) if runs else "")
-    notebook = _notebook(stages[names[0]])
-    return [label, "–" if notebook is None else notebook + (f" ({shown})" if shown else ""), ", ".join(writes)]
+    runs_what = _notebook(resolved[names[0]])
+    return [label, "–" if runs_what is None else runs_what + (f" ({shown})" if shown else ""), ", ".join(writes)]
 
 
 def markdown(root: Path) -> str:
-    """The pipeline table in Markdown, stage by stage in dvc.yaml's order (a benchmark notebook's stages in one
+    """The pipeline table in Markdown, stage by stage in dvc.yaml's order (a ``foreach`` group's stages in one
     row)."""
-    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
+    resolved = stages(root)
     lines = ["| Stage | Notebook | Writes | Training (h) | With `fast` (h, projected) |", "|---|---|---|---:|---:|"]
     total = fast_total = 0.0
     some_not_run = False
-    for names in _rows(stages):
+    for names in _rows(resolved):
         shown, fast_shown, seconds, fast = _times(names, root)
         total, fast_total = total + seconds, fast_total + fast
         some_not_run = some_not_run or any(training_seconds(name, root) == NOT_RUN for name in names)
-        lines.append("| " + " | ".join(_row(names, stages) + [shown, fast_shown]) + " |")
+        lines.append("| " + " | ".join(_row(names, resolved) + [shown, fast_shown]) + " |")
     label = "**all stages run**" if some_not_run else "**all**"
     lines.append(f"| {label} | | | **{total / 3600:.1f}** | **{fast_total / 3600:.1f}** |")
     bench = _read(root, BENCH)
     speed = {name: bench["speedups"][f"{name}_{bench['precision']}"] for name in ("dt", "rtgp", "rtgp_last_step")}
-    lines += ["", f"Fast over reference ({BENCH}, {bench['precision']}, batch {bench['batch_size']}, "
-              f"{bench['torch_threads']} threads): DT update {speed['dt']:.2f}×, RTGP update {speed['rtgp']:.2f}×, "
-              f"RTGP last-step update {speed['rtgp_last_step']:.2f}×, OTOFRL online iteration "
-              f"{bench['online_iteration_speedup']:.2f}×."]  # fmt: skip
+    lines += [
+        "",
+        f"Fast over reference ({BENCH}, {bench['precision']}, batch {bench['batch_size']}, "
+        f"{bench['torch_threads']} threads): DT update {speed['dt']:.2f}×, RTGP update {speed['rtgp']:.2f}×, "
+        f"RTGP last-step update {speed['rtgp_last_step']:.2f}×, OTOFRL online iteration "
+        f"{bench['online_iteration_speedup']:.2f}×.",
+    ]
     return "\n".join(lines) + "\n"

@@ -71,8 +71,12 @@ class EpisodeSource:
     def priorities(self, w: PriorityWeights) -> np.ndarray:  # [E]
         best = max(self.returns.max(initial=0.0), 1e-12)
         mean_error = max(self.errors.mean(), 1e-12)
-        return (1.0 + w.return_ * self.success * np.clip(self.returns, 0.0, None) / best
-                + w.risk * self.risk + w.error * self.errors / mean_error)  # fmt: skip
+        return (
+            1.0
+            + w.return_ * self.success * np.clip(self.returns, 0.0, None) / best
+            + w.risk * self.risk
+            + w.error * self.errors / mean_error
+        )
 
     def probabilities(self, w: PriorityWeights) -> np.ndarray:  # [E], sums to 1
         weight = self.windows.lengths * self.priorities(w)
@@ -136,8 +140,9 @@ class OnlineBuffer:
         self.episodes = deque(_training_part(ep) for ep in episodes)
         self.n_transitions = sum(len(ep["actions"]) for ep in episodes)
         if self.n_transitions > self.capacity:
-            raise ValueError(f"a saved online buffer of {self.n_transitions} transitions exceeds the capacity "
-                             f"{self.capacity}")  # fmt: skip
+            raise ValueError(
+                f"a saved online buffer of {self.n_transitions} transitions exceeds the capacity {self.capacity}"
+            )
         self.source = None
         if episodes:
             self._rebuild(np.asarray(errors, dtype=np.float64))
@@ -157,8 +162,9 @@ class Picks:
 class HybridReplay:
     """D_h = D_p blended with D_o, sampled by priority (module docstring)."""
 
-    def __init__(self, offline: EpisodeSource | None, online: OnlineBuffer, online_fraction: float,
-                 weights: PriorityWeights):  # fmt: skip
+    def __init__(
+        self, offline: EpisodeSource | None, online: OnlineBuffer, online_fraction: float, weights: PriorityWeights
+    ):
         if not 0.0 <= online_fraction <= 1.0:
             raise ValueError(f"online_fraction = {online_fraction!r}: must be in [0, 1]")
         if offline is None and online_fraction < 1.0:
@@ -201,9 +207,11 @@ class HybridReplay:
 
     def state_dict(self) -> dict:
         """What sampling has changed: D_o's episodes and every episode's latest RTGP error."""
-        return {"online_episodes": list(self.online.episodes),
-                "online_errors": None if self.online.source is None else self.online.source.errors.copy(),
-                "offline_errors": None if self.offline is None else self.offline.errors.copy()}  # fmt: skip
+        return {
+            "online_episodes": list(self.online.episodes),
+            "online_errors": None if self.online.source is None else self.online.source.errors.copy(),
+            "offline_errors": None if self.offline is None else self.offline.errors.copy(),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         """Continue from ``state_dict()`` of a replay built on the same offline part."""

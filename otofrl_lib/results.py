@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import zlib
 from dataclasses import dataclass
@@ -22,9 +21,10 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import norm
 
-from otofrl_lib.config import write_text_atomic
 from otofrl_lib.evaluate import PAPER_TABLE2
+from otofrl_lib.io import read_json, write_text_atomic
 from otofrl_lib.sim.crowd import COLLISION, SUCCESS, TIMEOUT
+
 
 @dataclass(frozen=True)
 class Estimate:
@@ -89,8 +89,15 @@ def method_row(metrics: dict, *, confidence: float, resamples: int, seed: int) -
     rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     time = bootstrap_mean(np.asarray(episodes["time"])[event == SUCCESS], confidence, resamples, rng)
     reward = bootstrap_mean(np.asarray(episodes["return"]), confidence, resamples, rng)
-    row = Row(name, n, *(wilson_interval(int(np.sum(event == e)), n, confidence) for e in (SUCCESS, COLLISION, TIMEOUT)),
-              time, reward, metrics["summary"].get("efficiency"), metrics.get("transitions_consumed"))  # fmt: skip
+    row = Row(
+        name,
+        n,
+        *(wilson_interval(int(np.sum(event == e)), n, confidence) for e in (SUCCESS, COLLISION, TIMEOUT)),
+        time,
+        reward,
+        metrics["summary"].get("efficiency"),
+        metrics.get("transitions_consumed"),
+    )
     _check_against_summary(row, metrics["summary"])
     return row
 
@@ -98,14 +105,23 @@ def method_row(metrics: dict, *, confidence: float, resamples: int, seed: int) -
 def _check_against_summary(row: Row, summary: dict) -> None:
     """The per-episode results must give the aggregates the stage wrote: a file edited by hand, or
     cut short, is refused rather than tabulated."""
-    pairs = {"success_rate": row.success.value, "collision_rate": row.collision.value,
-             "timeout_rate": row.timeout.value, "reward": row.reward.value, "navigation_time": row.time.value}  # fmt: skip
+    pairs = {
+        "success_rate": row.success.value,
+        "collision_rate": row.collision.value,
+        "timeout_rate": row.timeout.value,
+        "reward": row.reward.value,
+        "navigation_time": row.time.value,
+    }
     for key, value in pairs.items():
         stored = summary[key]
-        if not (math.isnan(value) and math.isnan(stored)) and not math.isclose(value, stored, rel_tol=1e-9, abs_tol=1e-12):
+        if not (math.isnan(value) and math.isnan(stored)) and not math.isclose(
+            value, stored, rel_tol=1e-9, abs_tol=1e-12
+        ):
             raise ValueError(f"{row.method}: summary {key} = {stored} but its per-episode results give {value}")
     if summary["episodes"] != row.episodes:
-        raise ValueError(f"{row.method}: summary episodes = {summary['episodes']} but {row.episodes} per-episode results")
+        raise ValueError(
+            f"{row.method}: summary episodes = {summary['episodes']} but {row.episodes} per-episode results"
+        )
 
 
 def load_rows(paths: dict[str, Path], *, confidence: float, resamples: int, seed: int) -> list[Row]:
@@ -115,10 +131,7 @@ def load_rows(paths: dict[str, Path], *, confidence: float, resamples: int, seed
     for name, path in paths.items():
         if not path.is_file():
             raise FileNotFoundError(f"{name}: no metrics at {path} (run the stage that tests it)")
-        try:
-            metrics = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not JSON ({err})") from err
+        metrics = read_json(path)
         if metrics.get("method") != name:
             raise ValueError(f"{path}: holds the metrics of {metrics.get('method')!r}, expected {name!r}")
         if seeds is None:
@@ -169,8 +182,13 @@ def _paper(value: float | None, kind: str) -> str:
     return f"{100 * value:.1f}" if kind == "pct" else f"{value:.{kind}f}"
 
 
-def markdown(rows: list[Row], confidence: float, efficiency_unit: float, paper: dict = PAPER_TABLE2,
-             episodes_are: str = "test scenarios") -> str:  # fmt: skip
+def markdown(
+    rows: list[Row],
+    confidence: float,
+    efficiency_unit: float,
+    paper: dict = PAPER_TABLE2,
+    episodes_are: str = "test scenarios",
+) -> str:
     """Table II as Markdown: each cell ours with its interval, ``paper``'s value (its Table II unless told
     otherwise: pass {} where the paper has no such table) on the line below."""
     level = f"{100 * confidence:g} %"
@@ -179,17 +197,23 @@ def markdown(rows: list[Row], confidence: float, efficiency_unit: float, paper: 
     for r in rows:
         eta = "–" if r.efficiency is None else f"{r.efficiency:.3f}"
         u = "–" if r.transitions is None else f"{r.transitions:,}"
-        lines.append(f"| {r.method} | {percent(r.success)} | {percent(r.collision)} | {percent(r.timeout)} | "
-                     f"{_num(r.time, 2)} | {_num(r.reward, 4)} | {eta} | {u} |")  # fmt: skip
+        lines.append(
+            f"| {r.method} | {percent(r.success)} | {percent(r.collision)} | {percent(r.timeout)} | "
+            f"{_num(r.time, 2)} | {_num(r.reward, 4)} | {eta} | {u} |"
+        )
         if r.method in paper:
             s, c, t, rew, eff = paper[r.method]
-            lines.append(f"| *paper* | *{_paper(s, 'pct')}* | *{_paper(c, 'pct')}* | – | *{_paper(t, 2)}* | "
-                         f"*{_paper(rew, 4)}* | *{_paper(eff, 3)}* | – |")  # fmt: skip
+            lines.append(
+                f"| *paper* | *{_paper(s, 'pct')}* | *{_paper(c, 'pct')}* | – | *{_paper(t, 2)}* | "
+                f"*{_paper(rew, 4)}* | *{_paper(eff, 3)}* | – |"
+            )
     episodes = sorted({r.episodes for r in rows})
     source = "; *paper*: its Table II (no timeout column, U not stated)" if paper else ""
-    note = (f"\nOurs on the {', '.join(map(str, episodes))} {episodes_are}{source}. Rates: Wilson intervals; time "
-            f"(successful episodes) and reward: bootstrap over episodes. η = reward / (U / {efficiency_unit:g}), U the "
-            f"transitions consumed in training (eq. 17).\n")  # fmt: skip
+    note = (
+        f"\nOurs on the {', '.join(map(str, episodes))} {episodes_are}{source}. Rates: Wilson intervals; time "
+        f"(successful episodes) and reward: bootstrap over episodes. η = reward / (U / {efficiency_unit:g}), U the "
+        f"transitions consumed in training (eq. 17).\n"
+    )
     return "\n".join(lines) + "\n" + note
 
 
@@ -198,15 +222,21 @@ def csv_text(rows: list[Row]) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     estimates = ("success", "collision", "timeout", "time", "reward")
-    writer.writerow(["method", "episodes"] + [f"{k}{s}" for k in estimates for s in ("", "_low", "_high")]
-                    + ["efficiency", "transitions"]
-                    + [f"paper_{k}" for k in ("success", "collision", "time", "reward", "efficiency")])  # fmt: skip
+    writer.writerow(
+        ["method", "episodes"]
+        + [f"{k}{s}" for k in estimates for s in ("", "_low", "_high")]
+        + ["efficiency", "transitions"]
+        + [f"paper_{k}" for k in ("success", "collision", "time", "reward", "efficiency")]
+    )
     for r in rows:
         values = [x for k in estimates for x in (getattr(r, k).value, getattr(r, k).low, getattr(r, k).high)]
         paper = PAPER_TABLE2.get(r.method, (None,) * 5)
-        writer.writerow([r.method, r.episodes] + ["" if math.isnan(v) else repr(v) for v in values]
-                        + ["" if r.efficiency is None else repr(r.efficiency), "" if r.transitions is None else r.transitions]
-                        + ["" if v is None else repr(v) for v in paper])  # fmt: skip
+        writer.writerow(
+            [r.method, r.episodes]
+            + ["" if math.isnan(v) else repr(v) for v in values]
+            + ["" if r.efficiency is None else repr(r.efficiency), "" if r.transitions is None else r.transitions]
+            + ["" if v is None else repr(v) for v in paper]
+        )
     return buf.getvalue()
 
 

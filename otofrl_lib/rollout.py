@@ -58,8 +58,10 @@ def rollout(
         bad = ~np.isfinite(action).all(axis=1) & (slot_episode >= 0)
         if bad.any():
             rows = np.flatnonzero(bad)
-            raise ValueError(f"policy {policy.name!r} acted {action[rows[0]].tolist()} in scenario "
-                             f"{int(seeds[slot_episode[rows[0]]])}: actions must be finite")  # fmt: skip
+            raise ValueError(
+                f"policy {policy.name!r} acted {action[rows[0]].tolist()} in scenario "
+                f"{int(seeds[slot_episode[rows[0]]])}: actions must be finite"
+            )
         state, out = world.step(state, action, cfg)
         done = out.terminated | out.truncated
         policy.record(out.reward, done)
@@ -86,7 +88,9 @@ def rollout(
                 policy.reset(mask)
                 obs = world.observation(state, cfg)
                 info = world.step_info(state, None, cfg)
-                buffers.write_state(refill, np.zeros(take, dtype=int), obs[refill], {k: v[refill] for k, v in info.items()})
+                buffers.write_state(
+                    refill, np.zeros(take, dtype=int), obs[refill], {k: v[refill] for k, v in info.items()}
+                )
     bar.close()
     return episodes
 

@@ -33,12 +33,15 @@ def no_hang():
 SIM = sim_config()
 
 
-@pytest.mark.parametrize("action, message", [
-    ([np.nan, 0.0], r"non-finite action \[nan, 0.0\] in environment\(s\) \[0\]"),
-    ([np.inf, 1.0], "non-finite action"),
-    ([1 + 2j, 0], "actions of dtype complex128"),
-    (["a", "b"], "actions of dtype <U1"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        ([np.nan, 0.0], r"non-finite action \[nan, 0.0\] in environment\(s\) \[0\]"),
+        ([np.inf, 1.0], "non-finite action"),
+        ([1 + 2j, 0], "actions of dtype complex128"),
+        (["a", "b"], "actions of dtype <U1"),
+    ],
+)
 def test_the_core_refuses_actions_outside_its_space(action, message):
     state = crowd.reset(scenarios.scenario_seed("test", np.arange(1)), SIM)
     with pytest.raises(ValueError, match=message):
@@ -73,8 +76,9 @@ def test_evaluation_names_the_policy_that_emits_nan():
         evaluate(NanPolicy(), SIM, eval_config(n_episodes=2, batch_size=2), progress=False)
 
 
-@pytest.mark.parametrize("overrides", [{"n_humans": 60}, {"robot_radius": 10.0}, {"circle_radius": 0.1},
-                                       {"human_radius": 3.0}])  # fmt: skip
+@pytest.mark.parametrize(
+    "overrides", [{"n_humans": 60}, {"robot_radius": 10.0}, {"circle_radius": 0.1}, {"human_radius": 3.0}]
+)
 def test_clearly_infeasible_scenes_fail_at_load(overrides):
     key = next(iter(overrides))
     with pytest.raises(ConfigError, match=key):
@@ -85,7 +89,9 @@ def test_clearly_infeasible_scenes_fail_at_load(overrides):
 
 def test_a_scene_that_passes_the_load_check_but_cannot_be_placed_gives_up_naming_the_config():
     cfg = sim_config(n_humans=45)  # past the necessary condition, short of room in practice
-    with pytest.raises(ConfigError, match=r"no free start and goal for human \d+ after 16000 candidates: .*n_humans = 45"):
+    with pytest.raises(
+        ConfigError, match=r"no free start and goal for human \d+ after 16000 candidates: .*n_humans = 45"
+    ):
         crowd.reset(scenarios.scenario_seed("test", np.arange(2)), cfg)
 
 
@@ -122,8 +128,19 @@ def test_a_diverging_run_stops_at_its_first_non_finite_loss_and_saves_nothing_no
 
     episodes = dataset.collect(SIM, dataset_config(n_episodes=8, batch_size=8), progress=False)
     windows = TrajectoryWindows(minari_store.pad_episodes(episodes), context=4, gamma=0.99)
-    cfg = offline_config(updates=30, batch_size=8, context=4, hidden=16, dt_layers=1, dt_heads=1, rtgp_heads=2,
-                         warmup_updates=1, checkpoint_every=1, eval_every=30, learning_rate=1000.0)  # fmt: skip
+    cfg = offline_config(
+        updates=30,
+        batch_size=8,
+        context=4,
+        hidden=16,
+        dt_layers=1,
+        dt_heads=1,
+        rtgp_heads=2,
+        warmup_updates=1,
+        checkpoint_every=1,
+        eval_every=30,
+        learning_rate=1000.0,
+    )
     with pytest.raises(NonFiniteError, match=r"the (DT|RTGP)'s loss \(eq. 1[56]\) = nan at update \d+|gradient of the"):
         offline.pretrain(windows, SIM, cfg, tmp_path, progress=False)
     saved = tmp_path / "offline.pt"
@@ -164,10 +181,13 @@ def test_a_checkpoint_that_would_run_code_is_refused_without_running_it(tmp_path
     assert not (tmp_path / "ran").exists()
 
 
-@pytest.mark.parametrize("values, message", [
-    ([1, 2], r"section 'dataset' = \[1, 2\]: expected a mapping"),
-    ("{n_episodes: 8}", "give a section as YAML with -y"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ([1, 2], r"section 'dataset' = \[1, 2\]: expected a mapping"),
+        ("{n_episodes: 8}", "give a section as YAML with -y"),
+    ],
+)
 def test_a_section_that_is_not_a_mapping_is_named(values, message):
     from otofrl_lib.config import dataset_config
 
@@ -181,7 +201,14 @@ def test_notebook_01_writes_to_an_output_root_outside_the_repository(tmp_path):
     from otofrl_lib.paths import repo_root
 
     notebook = repo_root() / "notebooks" / "01_dataset.ipynb"
-    papermill.execute_notebook(str(notebook), str(tmp_path / "out.ipynb"), kernel_name="python3", progress_bar=False,
-                               parameters={"output_root": str(tmp_path / "elsewhere"),
-                                           "dataset": {"n_episodes": 4, "batch_size": 4, "n_plot_episodes": 1}})  # fmt: skip
+    papermill.execute_notebook(
+        str(notebook),
+        str(tmp_path / "out.ipynb"),
+        kernel_name="python3",
+        progress_bar=False,
+        parameters={
+            "output_root": str(tmp_path / "elsewhere"),
+            "dataset": {"n_episodes": 4, "batch_size": 4, "n_plot_episodes": 1},
+        },
+    )
     assert (tmp_path / "elsewhere" / "data" / "metrics" / "dataset.json").is_file()

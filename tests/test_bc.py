@@ -33,8 +33,10 @@ def joint_states(*batch, n=N, seed=0):
 def synthetic(n=64, seed=0):
     """Flattened joint states [n, N * 13] and random actions in [-0.8, 0.8]^2: pure memorisation."""
     g = np.random.default_rng(seed)
-    return {"states": joint_states(n, seed=seed).reshape(n, -1).numpy(),
-            "actions": g.uniform(-0.8, 0.8, size=(n, 2)).astype(np.float32)}  # fmt: skip
+    return {
+        "states": joint_states(n, seed=seed).reshape(n, -1).numpy(),
+        "actions": g.uniform(-0.8, 0.8, size=(n, 2)).astype(np.float32),
+    }
 
 
 def shuffled_humans(states: torch.Tensor, seed=1) -> torch.Tensor:  # [B, N, F], each row of B its own order
@@ -75,8 +77,9 @@ def test_network_shapes_bound_and_standardisation(encoder):
         torch.testing.assert_close(buffer, torch.as_tensor(value, dtype=torch.float32))
     if encoder == "set":  # per-slot statistics pooled: the standardised policy is still blind to the order
         rows = joint_states(7)
-        torch.testing.assert_close(network(shuffled_humans(rows).reshape(7, -1)), network(rows.reshape(7, -1)),
-                                   rtol=0, atol=1e-6)  # fmt: skip
+        torch.testing.assert_close(
+            network(shuffled_humans(rows).reshape(7, -1)), network(rows.reshape(7, -1)), rtol=0, atol=1e-6
+        )
 
 
 def test_pooled_statistics_are_those_of_every_row_together():

@@ -70,8 +70,25 @@ def test_reference_env_follows_the_batched_simulator():
 
 def test_train_benchmark_times_both_implementations(capsys, tmp_path):
     out = tmp_path / "bench" / "train.json"
-    result = bench.main(["train", "--batch-sizes", "4", "--steps", "1", "--warmup", "0", "--eval-episodes", "6",
-                         "--offline-episodes", "4", "--repeats", "2", "--out", str(out)])  # fmt: skip
+    result = bench.main(
+        [
+            "train",
+            "--batch-sizes",
+            "4",
+            "--steps",
+            "1",
+            "--warmup",
+            "0",
+            "--eval-episodes",
+            "6",
+            "--offline-episodes",
+            "4",
+            "--repeats",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     assert json.loads(out.read_text()) == json.loads(json.dumps(result))
     cells = [f"{name}_{precision}" for name in ("dt", "rtgp", "rtgp_last_step") for precision in ("fp32", "bf16")]
     assert set(result["speedups"]) == set(cells)

@@ -65,8 +65,14 @@ def test_noisy_dataset_is_deterministic_and_replays_from_its_recorded_actions(tm
         np.testing.assert_allclose(a["observations"], b["observations"], atol=1e-5)
     orca = OrcaPolicy.from_sim(SIM, safety_space=0.02)
     assert not np.allclose(orca.act(first[0]["observations"][:-1]), first[0]["actions"])  # noise was added
-    assert shares == [{"behaviour": "ORCA (safety 0.02 m) + N(0, 0.1)", "safety_space": 0.02, "first_episode": 0,
-                       "episodes": len(first)}]  # fmt: skip
+    assert shares == [
+        {
+            "behaviour": "ORCA (safety 0.02 m) + N(0, 0.1)",
+            "safety_space": 0.02,
+            "first_episode": 0,
+            "episodes": len(first),
+        }
+    ]
     path_a = datasets.write(first, NOISY, shares, SIM, tmp_path / "a")
     path_b = datasets.write(again, NOISY, shares, SIM, tmp_path / "b")
     files = lambda p: {f.relative_to(p): f.read_bytes() for f in sorted(p.rglob("*")) if f.is_file()}  # noqa: E731
@@ -80,8 +86,9 @@ def test_mixed_shares_play_disjoint_scenarios_with_their_safety_spaces():
     seeds = [ep["seed"] for ep in episodes]
     assert seeds == list(range(MIXED.first_scenario, MIXED.first_scenario + len(episodes)))
     second = episodes[shares[1]["first_episode"]]
-    np.testing.assert_array_equal(OrcaPolicy.from_sim(SIM, safety_space=0.15).act(second["observations"][:-1]),
-                                  second["actions"])  # fmt: skip
+    np.testing.assert_array_equal(
+        OrcaPolicy.from_sim(SIM, safety_space=0.15).act(second["observations"][:-1]), second["actions"]
+    )
     card = datasets.card(MIXED, episodes, shares, SIM)
     assert sum(s["table1"]["transitions"] for s in card["shares"]) == card["table1"]["transitions"] >= 301
     table = datasets.card_markdown(card)
@@ -134,8 +141,10 @@ def test_the_stored_dataset_is_read_back_while_its_settings_hold_and_collected_a
 
 
 def test_the_command_names_an_unknown_dataset_and_a_missing_params_file(tmp_path, capsys):
-    for argv, words in [(["orca-typo", "--params", "params.yaml"], "unknown benchmark dataset 'orca-typo'"),
-                        (["orca-noisy", "--params", str(tmp_path / "none.yaml")], "params file not found")]:  # fmt: skip
+    for argv, words in [
+        (["orca-typo", "--params", "params.yaml"], "unknown benchmark dataset 'orca-typo'"),
+        (["orca-noisy", "--params", str(tmp_path / "none.yaml")], "params file not found"),
+    ]:
         with pytest.raises(SystemExit) as exited:
             datasets.main(argv)
         assert exited.value.code == 2 and words in capsys.readouterr().err

@@ -9,11 +9,21 @@ from otofrl_lib.config import DatasetVariantConfig, benchmark_config, eval_confi
 from otofrl_lib.policies import OrcaPolicy
 
 SIM = sim_config()
-TINY = {"offline": {"context": 4, "hidden": 16, "dt_layers": 1, "rtgp_heads": 2, "warmup_updates": 2,
-                    "eval_every": 4, "eval_episodes": 2, "checkpoint_every": 2},
-        "bc": {"hidden": 16, "layers": 1, "human_hidden": 8, "eval_every": 4, "eval_episodes": 2},
-        "cql": {"hidden": 16, "layers": 1, "cql_samples": 2, "bc_updates": 2, "eval_every": 4, "eval_episodes": 2},
-        "iql": {"hidden": 16, "layers": 1, "eval_every": 4, "eval_episodes": 2}}  # fmt: skip
+TINY = {
+    "offline": {
+        "context": 4,
+        "hidden": 16,
+        "dt_layers": 1,
+        "rtgp_heads": 2,
+        "warmup_updates": 2,
+        "eval_every": 4,
+        "eval_episodes": 2,
+        "checkpoint_every": 2,
+    },
+    "bc": {"hidden": 16, "layers": 1, "human_hidden": 8, "eval_every": 4, "eval_episodes": 2},
+    "cql": {"hidden": 16, "layers": 1, "cql_samples": 2, "bc_updates": 2, "eval_every": 4, "eval_episodes": 2},
+    "iql": {"hidden": 16, "layers": 1, "eval_every": 4, "eval_episodes": 2},
+}
 BENCH = benchmark_config(updates=4, batch_size=8)
 TEST = eval_config(n_episodes=4, batch_size=4)
 

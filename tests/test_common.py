@@ -35,8 +35,11 @@ def test_the_checkpointer_restores_every_random_state_and_refuses_another_run(tm
         np.testing.assert_array_equal(other_rng.random(3), expected[0])
         assert torch.equal(torch.rand(3), expected[1])
     assert torch.equal(state["weights"], torch.ones(2)) and state["identity"] == {"lr": 0.1}
-    with pytest.raises(common.CheckpointError, match=r"run.pt was written by another configuration \(lr: checkpoint 0.1 "
-                                                     r"vs config 0.2\)"):  # fmt: skip
+    with pytest.raises(
+        common.CheckpointError,
+        match=r"run.pt was written by another configuration \(lr: checkpoint 0.1 "
+        r"vs config 0.2\)",
+    ):
         common.Checkpointer(tmp_path / "run.pt", {"lr": 0.2}, "test").load(rng)
     assert list(tmp_path.iterdir()) == [tmp_path / "run.pt"]  # no temporary file left behind
 
@@ -68,10 +71,22 @@ def test_the_clock_sums_its_parts_and_an_untimed_part_leaves_the_total_unknown()
 def test_legacy_learning_curves_move_under_one_set_of_keys():
     offline = {"update": [1], "val_update": [1000, 2000], "val_success": [0.1, 0.2], "val_reward": [0.0, 0.1]}
     curve = common.with_validation_curve(offline, "update")["validation"]
-    assert curve == {"unit": "update", "step": [1000, 2000], "transitions": [None, None],
-                     "success_rate": [0.1, 0.2], "collision_rate": [None, None], "reward": [0.0, 0.1]}  # fmt: skip
-    online = {"iteration": [1], "val_iteration": [0], "val_transitions": [0], "val_success_rate": [0.5],
-              "val_collision_rate": [0.5], "val_reward": [0.2]}  # fmt: skip
+    assert curve == {
+        "unit": "update",
+        "step": [1000, 2000],
+        "transitions": [None, None],
+        "success_rate": [0.1, 0.2],
+        "collision_rate": [None, None],
+        "reward": [0.0, 0.1],
+    }
+    online = {
+        "iteration": [1],
+        "val_iteration": [0],
+        "val_transitions": [0],
+        "val_success_rate": [0.5],
+        "val_collision_rate": [0.5],
+        "val_reward": [0.2],
+    }
     converted = common.with_validation_curve(online, "iteration")
     assert converted["iteration"] == [1] and not any(k.startswith("val_") for k in converted)
     assert converted["validation"]["collision_rate"] == [0.5]
@@ -85,8 +100,9 @@ def test_the_tracked_offline_checkpoint_reads_as_a_validation_curve():
 
 
 def test_compact_episodes_rebuild_the_same_episodes_or_say_the_simulator_changed(tmp_path):
-    episodes = rollout(OrcaPolicy.from_sim(SIM, safety_space=0.02), scenarios.scenario_seed("train", np.arange(3)), SIM,
-                       progress=False)  # fmt: skip
+    episodes = rollout(
+        OrcaPolicy.from_sim(SIM, safety_space=0.02), scenarios.scenario_seed("train", np.arange(3)), SIM, progress=False
+    )
     compact = common.compact_episodes(episodes)
     for a, b in zip(common.expand_episodes(compact, SIM, tmp_path / "x.pt"), episodes):
         assert common.episode_digest(a) == common.episode_digest(b)

@@ -5,11 +5,21 @@ import pytest
 from otofrl_lib import config
 from otofrl_lib.paths import repo_root
 
-SECTIONS = {"sim": config.sim_config, "dataset": config.dataset_config, "offline": config.offline_config,
-            "online": config.online_config, "cql": config.cql_config,
-            "value_rl": config.value_rl_config, "ppo": config.ppo_config, "evaluation": config.eval_config,
-            "results": config.results_config, "realworld": config.realworld_config, "bc": config.bc_config,
-            "iql": config.iql_config, "benchmark": config.benchmark_config}  # fmt: skip
+SECTIONS = {
+    "sim": config.sim_config,
+    "dataset": config.dataset_config,
+    "offline": config.offline_config,
+    "online": config.online_config,
+    "cql": config.cql_config,
+    "value_rl": config.value_rl_config,
+    "ppo": config.ppo_config,
+    "evaluation": config.eval_config,
+    "results": config.results_config,
+    "realworld": config.realworld_config,
+    "bc": config.bc_config,
+    "iql": config.iql_config,
+    "benchmark": config.benchmark_config,
+}
 
 
 def test_params_yaml_sections_validate():

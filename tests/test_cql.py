@@ -8,8 +8,10 @@ import torch
 
 from otofrl_lib.config import cql_config, dataset_config, eval_config, sim_config
 from otofrl_lib.data import dataset
+from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.evaluate import evaluate
-from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
+from otofrl_lib.models.cql import TanhGaussianActor
+from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.train import cql
 from otofrl_lib.train.common import CheckpointError
 
@@ -35,7 +37,7 @@ def test_networks_have_the_documented_shapes():
 
 
 def test_transitions_pair_each_state_with_its_successor(episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     total = sum(len(ep["actions"]) for ep in episodes)
     assert all(len(v) == total for v in data.values())
     first = episodes[0]
@@ -50,8 +52,13 @@ def synthetic(n=256, seed=0):
     g = np.random.default_rng(seed)
     states = g.normal(size=(n, 6)).astype(np.float32)
     actions = np.column_stack([0.5 + 0.05 * g.normal(size=n), 0.05 * g.normal(size=n)]).astype(np.float32)
-    return {"states": states, "actions": actions, "rewards": np.zeros(n, np.float32),
-            "next_states": states, "terminated": np.ones(n, np.float32)}  # fmt: skip
+    return {
+        "states": states,
+        "actions": actions,
+        "rewards": np.zeros(n, np.float32),
+        "next_states": states,
+        "terminated": np.ones(n, np.float32),
+    }
 
 
 def q_gap(learner, data):
@@ -78,8 +85,15 @@ def test_lagrangian_weight_follows_the_penalty_against_the_gap():
     data = {k: torch.as_tensor(v[:32]) for k, v in synthetic().items()}
     for gap, direction in ((-100.0, 1), (100.0, -1)):
         torch.manual_seed(0)
-        learner = cql.CQL(cql_config(lagrange=True, target_action_gap=gap, hidden=16, layers=1, cql_samples=2,
-                                     critic_learning_rate=0.1), 6, 2, 1.0, torch.device("cpu"))  # fmt: skip
+        learner = cql.CQL(
+            cql_config(
+                lagrange=True, target_action_gap=gap, hidden=16, layers=1, cql_samples=2, critic_learning_rate=0.1
+            ),
+            6,
+            2,
+            1.0,
+            torch.device("cpu"),
+        )
         before = float(learner.alpha().detach())
         learner.update(data)
         assert (float(learner.alpha().detach()) - before) * direction > 0
@@ -96,7 +110,7 @@ def test_targets_move_by_polyak_averaging():
 
 
 def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     val = eval_config(split="val", n_episodes=3, batch_size=3)
     run = cql.train_cql(data, SIM, TINY, validation=val, progress=False)
     first, history, second = run.model, run.history, cql.train_cql(data, SIM, TINY, progress=False).model
@@ -111,9 +125,19 @@ def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
 
 
 def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, episodes):
-    data = cql.transitions(episodes)
-    cfg = cql_config(updates=6, batch_size=16, hidden=16, layers=1, cql_samples=2, bc_updates=2, checkpoint_every=2,
-                     eval_every=3, eval_episodes=2, device="cpu")  # fmt: skip
+    data = flat_transitions(episodes)
+    cfg = cql_config(
+        updates=6,
+        batch_size=16,
+        hidden=16,
+        layers=1,
+        cql_samples=2,
+        bc_updates=2,
+        checkpoint_every=2,
+        eval_every=3,
+        eval_episodes=2,
+        device="cpu",
+    )
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     straight = cql.train_cql(data, SIM, cfg, validation=val, progress=False)
     path = tmp_path / "cql.pt"
@@ -130,20 +154,19 @@ def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, ep
 
 
 def test_a_foreign_or_corrupt_checkpoint_is_refused(tmp_path, episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     cfg = cql_config(updates=2, batch_size=16, hidden=16, layers=1, cql_samples=2, bc_updates=1, device="cpu")
     path = tmp_path / "cql.pt"
     cql.train_cql(data, SIM, cfg, checkpoint=path, progress=False)
     with pytest.raises(CheckpointError, match="cql_alpha: checkpoint 5.0 vs config 1.0"):
-        cql.train_cql(data, SIM, cql_config(dataclasses.asdict(cfg), cql_alpha=1.0), checkpoint=path,
-                      progress=False)  # fmt: skip
+        cql.train_cql(data, SIM, cql_config(dataclasses.asdict(cfg), cql_alpha=1.0), checkpoint=path, progress=False)
     path.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="not a readable CQL checkpoint"):
         cql.train_cql(data, SIM, cfg, checkpoint=path, progress=False)
 
 
 def test_every_network_reads_states_standardised_by_the_data(episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     learner = cql.train_cql(data, SIM, TINY, progress=False).model
     mean, std = data["states"].mean(0, dtype=np.float64), data["states"].std(0, dtype=np.float64)
     constant = std < 1e-6  # radii and v_pref: centred only
@@ -155,8 +178,9 @@ def test_every_network_reads_states_standardised_by_the_data(episodes):
     s, a = torch.as_tensor(data["states"][:5]), torch.as_tensor(data["actions"][:5])
     plain = TwinQ(s.shape[1], 2, TINY.hidden, TINY.layers)
     plain.critics.load_state_dict(learner.critic.critics.state_dict())
-    torch.testing.assert_close(plain((s - learner.critic.standardize.mean) / learner.critic.standardize.std, a),
-                               learner.critic(s, a))  # fmt: skip
+    torch.testing.assert_close(
+        plain((s - learner.critic.standardize.mean) / learner.critic.standardize.std, a), learner.critic(s, a)
+    )
     raw = cql.train_cql(data, SIM, cql_config(dataclasses.asdict(TINY), standardize_states=False), progress=False).model
     assert bool((raw.actor.standardize.std == 1).all()) and bool((raw.critic.standardize.mean == 0).all())
 
@@ -164,9 +188,10 @@ def test_every_network_reads_states_standardised_by_the_data(episodes):
 def test_a_short_run_improves_the_validation_return():
     # One human: the ORCA robot's data then mostly reach the goal, which an untrained actor does not.
     sim = sim_config(n_humans=1)
-    data = cql.transitions(dataset.collect(sim, dataset_config(n_episodes=64, batch_size=64), progress=False))
-    cfg = cql_config(updates=400, batch_size=64, hidden=64, layers=2, cql_samples=4, bc_updates=100, eval_every=400,
-                     device="cpu")  # fmt: skip
+    data = flat_transitions(dataset.collect(sim, dataset_config(n_episodes=64, batch_size=64), progress=False))
+    cfg = cql_config(
+        updates=400, batch_size=64, hidden=64, layers=2, cql_samples=4, bc_updates=100, eval_every=400, device="cpu"
+    )
     val = eval_config(split="val", n_episodes=16, batch_size=16)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)  # train_cql initialises from the same seed

@@ -37,9 +37,11 @@ def test_random_rollouts_humans_keep_apart_and_below_v_pref(new_goal_on_arrival,
         worst_dist = min(worst_dist, pairwise_human_distance(state).min())
         worst_speed = max(worst_speed, np.linalg.norm(state.human_velocity, axis=-1).max())
     overlap = 2 * cfg.human_radius - worst_dist
-    print(f"\nnew_goal_on_arrival={new_goal_on_arrival} robot_visible={robot_visible}: worst human-human "
-          f"overlap {overlap:.4f} m (closest centres {worst_dist:.4f}), top speed {worst_speed:.15f}, "
-          f"{n_new_goals} new goals")
+    print(
+        f"\nnew_goal_on_arrival={new_goal_on_arrival} robot_visible={robot_visible}: worst human-human "
+        f"overlap {overlap:.4f} m (closest centres {worst_dist:.4f}), top speed {worst_speed:.15f}, "
+        f"{n_new_goals} new goals"
+    )
     assert worst_dist >= 2 * cfg.human_radius - OVERLAP_TOL[robot_visible]
     assert worst_speed <= cfg.human_v_pref + 1e-9
     assert worst_speed > 0.9 * cfg.human_v_pref  # the humans do walk
@@ -189,14 +191,19 @@ def test_collision_takes_precedence_over_success():
 def test_reward_branches_batched():
     """The same cases in one batch give the same outcomes (no cross-talk between rows)."""
     cfg = config.sim_config(n_humans=1)
-    cases = [([0, 0], [0, 4], [[0, 0.7]]), ([0, 0], [0, 4], [[0.75, 0.25]]), ([0, 3.6], [0, 4], [[3, -3]]),
-             ([0, -4], [0, 4], [[2, 0]])]
+    cases = [
+        ([0, 0], [0, 4], [[0, 0.7]]),
+        ([0, 0], [0, 4], [[0.75, 0.25]]),
+        ([0, 3.6], [0, 4], [[3, -3]]),
+        ([0, -4], [0, 4], [[2, 0]]),
+    ]
     states = [hand_state(*c) for c in cases]
     batch = crowd.CrowdState(**{k: np.concatenate([getattr(s, k) for s in states]) for k in vars(states[0])})
     _, out = crowd.step(batch, np.tile(FORWARD, (4, 1)), cfg)
     assert list(out.event) == [crowd.COLLISION, crowd.RUNNING, crowd.SUCCESS, crowd.RUNNING]
-    np.testing.assert_allclose(out.reward, [cfg.collision_penalty, (0.15 - 0.2) * cfg.discomfort_factor,
-                                            cfg.success_reward, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        out.reward, [cfg.collision_penalty, (0.15 - 0.2) * cfg.discomfort_factor, cfg.success_reward, 0.0], atol=1e-12
+    )
 
 
 def test_segment_distance_against_brute_force():
@@ -253,10 +260,15 @@ def arrived_state(n_env, cfg):
     """n_env copies of: robot at its start, two humans at (+-4, 0) standing on their goals."""
     humans = np.tile([[[4.0, 0.0], [-4.0, 0.0]]], (n_env, 1, 1))
     return crowd.CrowdState(
-        robot_position=np.tile([0.0, -4.0], (n_env, 1)), robot_velocity=np.zeros((n_env, 2)),
-        robot_goal=np.tile([0.0, 4.0], (n_env, 1)), robot_heading=np.full(n_env, np.pi / 2),
-        human_position=humans, human_velocity=np.zeros_like(humans), human_goal=humans.copy(),
-        step=np.full(n_env, 17, dtype=np.int64), seed=scenarios.scenario_seed("train", np.arange(n_env)),
+        robot_position=np.tile([0.0, -4.0], (n_env, 1)),
+        robot_velocity=np.zeros((n_env, 2)),
+        robot_goal=np.tile([0.0, 4.0], (n_env, 1)),
+        robot_heading=np.full(n_env, np.pi / 2),
+        human_position=humans,
+        human_velocity=np.zeros_like(humans),
+        human_goal=humans.copy(),
+        step=np.full(n_env, 17, dtype=np.int64),
+        seed=scenarios.scenario_seed("train", np.arange(n_env)),
     )
 
 

@@ -74,9 +74,14 @@ def test_bad_dataset_parameters_name_the_key():
 
 def _episode(rewards, event):
     n = len(rewards)
-    return {"rewards": np.asarray(rewards, dtype=float),
-            "infos": {"min_distance": np.full(n + 1, 0.5), "robot_position": np.zeros((n + 1, 2)),
-                      "event": np.array([0] * n + [event])}}
+    return {
+        "rewards": np.asarray(rewards, dtype=float),
+        "infos": {
+            "min_distance": np.full(n + 1, 0.5),
+            "robot_position": np.zeros((n + 1, 2)),
+            "event": np.array([0] * n + [event]),
+        },
+    }
 
 
 def test_statistics_on_hand_built_episodes():
@@ -88,7 +93,7 @@ def test_statistics_on_hand_built_episodes():
     assert summary["navigation_time"] == pytest.approx(0.75)  # successful episodes only
     assert summary["reward"] == pytest.approx(0.75 / 3)
     # CrowdNav: sum_t gamma^(t * dt * v_pref) r_t, t from 0.
-    assert summary["discounted_return"] == pytest.approx((0.99 ** 0.5 - 0.25) / 3)
+    assert summary["discounted_return"] == pytest.approx((0.99**0.5 - 0.25) / 3)
     assert summary["discomfort_frequency"] == pytest.approx(1 / 8)
     assert summary["path_length"] == pytest.approx(0.75)
     assert summary["transitions"] == 8
@@ -103,7 +108,7 @@ def test_notebooks_are_stripped_and_parameterised():
 
 
 def test_metrics_json_is_plain_json(tmp_path):
-    from otofrl_lib.config import write_json_atomic
+    from otofrl_lib.io import write_json_atomic
 
     target = write_json_atomic(tmp_path / "m.json", {"sim": SIM, "x": np.float64(1.5)})
     assert json.loads(target.read_text())["sim"]["n_humans"] == 5

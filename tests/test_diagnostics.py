@@ -32,8 +32,9 @@ def test_the_gain_scales_the_deviation_from_the_preferred_velocity():
 
 @pytest.mark.parametrize("gain", [0.8, 1.0, 1.25])
 def test_the_measured_gain_of_a_scaled_orca_is_its_gain(gain):
-    episodes = rollout(OrcaPolicy(avoidance_gain=gain), scenarios.scenario_seed("val", np.arange(12)), SIM,
-                       progress=False)  # fmt: skip
+    episodes = rollout(
+        OrcaPolicy(avoidance_gain=gain), scenarios.scenario_seed("val", np.arange(12)), SIM, progress=False
+    )
     measured = diagnostics.avoidance_gain(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02))
     assert measured["steps"] > 10
     assert measured["gain"] == pytest.approx(gain, abs=1e-4)
@@ -42,12 +43,15 @@ def test_the_measured_gain_of_a_scaled_orca_is_its_gain(gain):
 def test_no_avoiding_step_means_no_gain():
     episodes = rollout(OrcaPolicy(), scenarios.scenario_seed("val", np.arange(2)), SIM, progress=False)
     with pytest.raises(ValueError, match="no step where ORCA deviates by more than 3"):
-        diagnostics.avoidance_gain(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02), threshold=3.0)  # deviations are at most 2 v_max
+        diagnostics.avoidance_gain(
+            episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02), threshold=3.0
+        )  # deviations are at most 2 v_max
 
 
 def test_orca_rerun_on_its_recorded_observations_gives_its_actions_and_another_policy_does_not():
-    episodes = rollout(OrcaPolicy.from_sim(SIM, safety_space=0.02), scenarios.scenario_seed("val", np.arange(6)), SIM,
-                       progress=False)  # fmt: skip
+    episodes = rollout(
+        OrcaPolicy.from_sim(SIM, safety_space=0.02), scenarios.scenario_seed("val", np.arange(6)), SIM, progress=False
+    )
     same = diagnostics.recorded_action_error(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.02))
     assert same == {"episodes": 6, "steps": sum(len(e["actions"]) for e in episodes), "max_abs_difference": 0.0}
     other = diagnostics.recorded_action_error(episodes, OrcaPolicy.from_sim(SIM, safety_space=0.15))

@@ -14,8 +14,9 @@ from otofrl_lib.train import ppo
 from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
-TINY = ppo_config(total_steps=48, n_envs=4, n_steps=6, epochs=2, minibatches=2, eval_every=1, eval_episodes=2,
-                  device="cpu")  # fmt: skip
+TINY = ppo_config(
+    total_steps=48, n_envs=4, n_steps=6, epochs=2, minibatches=2, eval_every=1, eval_episodes=2, device="cpu"
+)
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
@@ -75,8 +76,13 @@ def test_the_clipped_objective_stops_at_the_clip():
     new_log_prob = model.distribution(mean).log_prob(actions).sum(-1)  # [1, 4]
     ratios = torch.tensor([[1.5, 0.5, 0.5, 1.1]])
     advantages = torch.tensor([[1.0, 1.0, -1.0, 1.0]])
-    b = {"actions": actions, "log_prob": new_log_prob.detach() - ratios.log(), "advantages": advantages,
-         "values": torch.zeros(1, 4), "returns": torch.tensor([[1.0, 1.0, 1.0, 1.0]])}  # fmt: skip
+    b = {
+        "actions": actions,
+        "log_prob": new_log_prob.detach() - ratios.log(),
+        "advantages": advantages,
+        "values": torch.zeros(1, 4),
+        "returns": torch.tensor([[1.0, 1.0, 1.0, 1.0]]),
+    }
     cfg = ppo_config(clip=0.2)
     losses = ppo.ppo_losses(model, mean, torch.tensor([[0.5, 0.1, 0.0, 0.0]]), b, cfg)
     # min(r A, clip(r) A): 1.2 (clipped above), 0.5 (unclipped below, A > 0), -0.8 (clipped, A < 0), 1.1
@@ -141,8 +147,9 @@ def test_the_collector_learns_from_eq5_plus_progress_and_reports_eq5_returns():
     rollouts = {}
     for factor in (0.0, 1.0):
         torch.manual_seed(0)
-        collector = ppo.Collector(DSRNN(), SIM, ppo_config(n_envs=4, n_steps=12, minibatches=2,
-                                                           potential_factor=factor))  # fmt: skip
+        collector = ppo.Collector(
+            DSRNN(), SIM, ppo_config(n_envs=4, n_steps=12, minibatches=2, potential_factor=factor)
+        )
         rollouts[factor] = collector.collect()
     plain, shaped = rollouts[0.0], rollouts[1.0]
     np.testing.assert_array_equal(plain.actions, shaped.actions)  # rewards do not steer the actions
@@ -155,8 +162,9 @@ def test_a_short_run_improves_the_validation_return():
     # One human, so that heading for the goal pays off within 2400 steps; a larger step size
     # than the authors' 4e-5, which needs ~10^5 steps for this with five humans.
     sim = sim_config(n_humans=1)
-    cfg = ppo_config(total_steps=2400, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=10,
-                     device="cpu")  # fmt: skip
+    cfg = ppo_config(
+        total_steps=2400, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=10, device="cpu"
+    )
     val = eval_config(split="val", n_episodes=16, batch_size=16)
     torch.manual_seed(cfg.seed)  # train_ppo initialises its model from the same seed
     before = evaluate(ppo.RecurrentPolicy(DSRNN(), sim.n_humans), sim, val, progress=False).summary
@@ -168,8 +176,9 @@ def test_a_short_run_improves_the_validation_return():
 
 def test_the_returned_model_is_the_best_validated_one_or_the_last():
     sim = sim_config(n_humans=1)
-    cfg = ppo_config(total_steps=2880, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=4,
-                     device="cpu")  # fmt: skip
+    cfg = ppo_config(
+        total_steps=2880, n_envs=8, n_steps=30, minibatches=2, learning_rate=5e-4, eval_every=4, device="cpu"
+    )
     val = eval_config(split="val", n_episodes=16, batch_size=16)
     run = ppo.train_ppo(sim, cfg, validation=val, progress=False)
     model, history, curve = run.model, run.history, run.history["validation"]
@@ -191,16 +200,26 @@ def test_a_short_run_is_deterministic_and_yields_a_policy():
     assert run.transitions == 48
     for a, b in zip(model.parameters(), again.parameters()):
         assert torch.equal(a, b)
-    result = evaluate(ppo.RecurrentPolicy(model, SIM.n_humans), SIM, eval_config(n_episodes=3, batch_size=2),
-                      progress=False)  # fmt: skip
+    result = evaluate(
+        ppo.RecurrentPolicy(model, SIM.n_humans), SIM, eval_config(n_episodes=3, batch_size=2), progress=False
+    )
     assert result.method == "DS-RNN" and result.summary["episodes"] == 3
     with pytest.raises(ConfigError, match="not divisible"):
         ppo_config(n_envs=5, minibatches=2)
 
 
 def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path):
-    cfg = ppo_config(total_steps=96, n_envs=4, n_steps=6, epochs=2, minibatches=2, eval_every=2, eval_episodes=2,
-                     checkpoint_every=2, device="cpu")  # fmt: skip
+    cfg = ppo_config(
+        total_steps=96,
+        n_envs=4,
+        n_steps=6,
+        epochs=2,
+        minibatches=2,
+        eval_every=2,
+        eval_episodes=2,
+        checkpoint_every=2,
+        device="cpu",
+    )
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     whole = ppo.train_ppo(SIM, cfg, validation=val, progress=False)
     path = tmp_path / "ds_rnn.pt"

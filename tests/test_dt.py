@@ -60,9 +60,19 @@ def test_default_config_matches_the_paper():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("hidden", 30), ("n_heads", 0), ("n_layers", 0), ("context", -1), ("max_timestep", 0),
-     ("n_humans", 2.0), ("dropout", 1.0), ("dropout", -0.1), ("v_max", 0.0), ("state_encoder", "mlp")],
-)  # fmt: skip
+    [
+        ("hidden", 30),
+        ("n_heads", 0),
+        ("n_layers", 0),
+        ("context", -1),
+        ("max_timestep", 0),
+        ("n_humans", 2.0),
+        ("dropout", 1.0),
+        ("dropout", -0.1),
+        ("v_max", 0.0),
+        ("state_encoder", "mlp"),
+    ],
+)
 def test_config_validation_names_the_field(field, value):
     kwargs = {"hidden": 32, "n_heads": 4, field: value}
     with pytest.raises(ValueError, match=f"DTConfig.{field}"):
@@ -192,11 +202,14 @@ def test_states_are_standardised_by_the_set_statistics_and_saved_with_the_weight
     torch.testing.assert_close(restored(**x), model(**x))
 
 
-@pytest.mark.parametrize("mean, std, message", [
-    (torch.zeros(3), torch.ones(3), "expected"),
-    (torch.zeros(TINY.state_dim), torch.zeros(TINY.state_dim), "std > 0"),
-    (torch.full((TINY.state_dim,), math.nan), torch.ones(TINY.state_dim), "finite"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "mean, std, message",
+    [
+        (torch.zeros(3), torch.ones(3), "expected"),
+        (torch.zeros(TINY.state_dim), torch.zeros(TINY.state_dim), "std > 0"),
+        (torch.full((TINY.state_dim,), math.nan), torch.ones(TINY.state_dim), "finite"),
+    ],
+)
 def test_bad_state_statistics_are_refused(mean, std, message):
     with pytest.raises(ValueError, match=message):
         _model().set_state_statistics(mean, std)
@@ -256,13 +269,32 @@ def test_offline_config_chooses_the_state_encoder():
 
 def test_a_flat_dt_keeps_its_parameter_names():
     """The names the tracked checkpoints were saved with (data/checkpoints/offline/offline.pt)."""
-    block = [f"{layer}.{kind}" for layer in ("ln_attn", "qkv", "proj", "ln_mlp", "mlp.0", "mlp.2")
-             for kind in ("weight", "bias")]  # fmt: skip
-    expected = (["embed_return.weight", "embed_return.bias", "embed_state.weight", "embed_state.bias",
-                 "embed_action.weight", "embed_action.bias", "embed_timestep.weight", "embed_ln.weight",
-                 "embed_ln.bias"]
-                + [f"blocks.{i}.{name}" for i in range(TINY.n_layers) for name in block]
-                + ["ln_out.weight", "ln_out.bias", "predict_action.weight", "predict_action.bias",
-                   "standardize.mean", "standardize.std"])  # fmt: skip
+    block = [
+        f"{layer}.{kind}"
+        for layer in ("ln_attn", "qkv", "proj", "ln_mlp", "mlp.0", "mlp.2")
+        for kind in ("weight", "bias")
+    ]
+    expected = (
+        [
+            "embed_return.weight",
+            "embed_return.bias",
+            "embed_state.weight",
+            "embed_state.bias",
+            "embed_action.weight",
+            "embed_action.bias",
+            "embed_timestep.weight",
+            "embed_ln.weight",
+            "embed_ln.bias",
+        ]
+        + [f"blocks.{i}.{name}" for i in range(TINY.n_layers) for name in block]
+        + [
+            "ln_out.weight",
+            "ln_out.bias",
+            "predict_action.weight",
+            "predict_action.bias",
+            "standardize.mean",
+            "standardize.std",
+        ]
+    )
     assert list(_model().state_dict()) == expected
     assert _model().embed_state.weight.shape == (TINY.hidden, TINY.state_dim)

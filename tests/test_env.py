@@ -112,12 +112,14 @@ def test_vector_env_equals_single_envs(kind):
     for t in range(N_STEPS):
         # Env 0 runs ORCA, env 1 heads for the goal, env 2 dawdles, env 3 wanders: episodes end by
         # success, collision and timeout.
-        actions = np.concatenate([
-            policy.act(obs[:1]),
-            [0.8, 0.0] + rng.uniform(-0.7, 0.7, (1, 2)),
-            rng.uniform(-0.05, 0.05, (1, 2)),
-            rng.uniform(-1, 1, (1, 2)),
-        ]).astype(np.float32)
+        actions = np.concatenate(
+            [
+                policy.act(obs[:1]),
+                [0.8, 0.0] + rng.uniform(-0.7, 0.7, (1, 2)),
+                rng.uniform(-0.05, 0.05, (1, 2)),
+                rng.uniform(-1, 1, (1, 2)),
+            ]
+        ).astype(np.float32)
         obs, rew, term, trunc, info = venv.step(actions)
         for b, s in enumerate(singles):
             if done[b]:  # next-step autoreset: action ignored, reset obs, reward 0, flags False
@@ -248,6 +250,9 @@ def test_orca_policy_matches_rvo2_in_world_frame():
         # Move on with the policy's action plus noise, so the states vary.
         state, _ = crowd.step(state, action + rng.uniform(-0.3, 0.3, (b, 2)), cfg)
     diffs = np.concatenate(diffs)
-    print(f"\nOrcaPolicy vs RVO2 on {n_checked} states ({near} with a human within 1 m, {deviates} avoiding): max |diff| {diffs.max():.2e}")
+    print(
+        f"\nOrcaPolicy vs RVO2 on {n_checked} states ({near} with a human within 1 m, {deviates} avoiding): "
+        f"max |diff| {diffs.max():.2e}"
+    )
     assert n_checked >= 50 and near >= 5 and deviates >= 10
     assert np.all(diffs <= 1e-4), diffs

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from otofrl_lib.realworld.ethucy import Recording, TrajectoryFileError, read_ethucy
+from otofrl_lib.realworld.ethucy import TrajectoryFileError, read_ethucy
 
 PEDESTRIANS = Path(__file__).resolve().parents[1] / "data" / "pedestrians"  # shipped with their credit lines
 ZARA1 = PEDESTRIANS / "crowds_zara01.txt"
@@ -86,14 +86,25 @@ def test_gap_is_bridged_linearly(tmp_path):
         (["0\t1\tnan\t3"], r"ped\.txt, line 1: x 'nan' is not finite"),
         (["", "0\t1\t2\tinf"], r"ped\.txt, line 2: y 'inf' is not finite"),
         (["0\t1.5\t2\t3"], r"ped\.txt, line 1: pedestrian id '1.5' is not an integer"),
-        (["10\t1\t2\t3", "0\t2\t2\t3", "10\t1\t2\t3"],
-         r"ped\.txt, line 3: pedestrian 1 at frame 10 after frame 10 \(line 1\)"),
+        (
+            ["10\t1\t2\t3", "0\t2\t2\t3", "10\t1\t2\t3"],
+            r"ped\.txt, line 3: pedestrian 1 at frame 10 after frame 10 \(line 1\)",
+        ),
         (["20\t1\t2\t3", "10\t1\t2\t3"], r"ped\.txt, line 2: pedestrian 1 at frame 10 after frame 20 \(line 1\)"),
         (["# only a comment", "  "], r"ped\.txt: no observations"),
     ],
-    ids=["few-columns", "many-columns", "non-numeric", "nan", "inf", "non-integer-id", "duplicate-frame",
-         "decreasing-frame", "empty"],
-)  # fmt: skip
+    ids=[
+        "few-columns",
+        "many-columns",
+        "non-numeric",
+        "nan",
+        "inf",
+        "non-integer-id",
+        "duplicate-frame",
+        "decreasing-frame",
+        "empty",
+    ],
+)
 def test_bad_file_names_file_and_line(tmp_path, rows, match):
     with pytest.raises(TrajectoryFileError, match=match):
         read_ethucy(write(tmp_path, rows))

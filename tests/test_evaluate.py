@@ -48,9 +48,12 @@ def test_driving_at_a_human_collides():
 
 
 def test_every_method_sees_the_same_scenarios():
-    a = ev.evaluate(OrcaPolicy.from_sim(sim_config(), safety_space=0.02), sim_config(), SMALL, keep_episodes=True, progress=False)
-    b = ev.evaluate(StandStill(), sim_config(), eval_config(n_episodes=40, batch_size=40), keep_episodes=True,
-                    progress=False)  # fmt: skip
+    a = ev.evaluate(
+        OrcaPolicy.from_sim(sim_config(), safety_space=0.02), sim_config(), SMALL, keep_episodes=True, progress=False
+    )
+    b = ev.evaluate(
+        StandStill(), sim_config(), eval_config(n_episodes=40, batch_size=40), keep_episodes=True, progress=False
+    )
     np.testing.assert_array_equal(a.scenario_seeds, b.scenario_seeds)
     for x, y in zip(a.episodes, b.episodes):
         np.testing.assert_array_equal(x["observations"][0], y["observations"][0])
@@ -60,7 +63,13 @@ def test_efficiency_and_metrics_file(tmp_path):
     assert ev.sampling_efficiency(0.9, 500_000) == pytest.approx(0.18)
     with pytest.raises(ValueError, match="transitions consumed"):
         ev.sampling_efficiency(0.9, 0)
-    result = ev.evaluate(OrcaPolicy.from_sim(sim_config(), safety_space=0.02), sim_config(), SMALL, transitions_consumed=200_000, progress=False)
+    result = ev.evaluate(
+        OrcaPolicy.from_sim(sim_config(), safety_space=0.02),
+        sim_config(),
+        SMALL,
+        transitions_consumed=200_000,
+        progress=False,
+    )
     assert result.summary["efficiency"] == pytest.approx(result.summary["reward"] / 2)
     path = ev.write_metrics(tmp_path / "orca.json", result)
     method, summary = ev.load_summary(path)

@@ -191,9 +191,20 @@ def test_short_training_run_gives_the_same_losses(windows, tmp_path):
     """Dropout off (with it on the implementations draw other masks): 12 updates of both networks."""
     losses = {}
     for implementation in ("reference", "fast"):
-        cfg = offline_config(updates=12, batch_size=16, context=4, hidden=32, dt_layers=2, dt_heads=2, rtgp_heads=2,
-                             warmup_updates=2, dropout=0.0, checkpoint_every=12, holdout_fraction=0.0,
-                             implementation=implementation)  # fmt: skip
+        cfg = offline_config(
+            updates=12,
+            batch_size=16,
+            context=4,
+            hidden=32,
+            dt_layers=2,
+            dt_heads=2,
+            rtgp_heads=2,
+            warmup_updates=2,
+            dropout=0.0,
+            checkpoint_every=12,
+            holdout_fraction=0.0,
+            implementation=implementation,
+        )
         run = offline.pretrain(windows, sim_config(), cfg, tmp_path / implementation, progress=False)
         losses[implementation] = np.array([run.history["dt_loss"], run.history["rtgp_loss"]])
     np.testing.assert_allclose(losses["fast"], losses["reference"], rtol=1e-3)  # the same to 3 digits
@@ -201,12 +212,28 @@ def test_short_training_run_gives_the_same_losses(windows, tmp_path):
 
 def test_a_run_resumes_in_the_other_implementation(windows, tmp_path):
     """The implementation is not part of a run's identity, like offline.precision."""
-    base = dict(updates=4, batch_size=8, context=4, hidden=16, dt_layers=1, rtgp_heads=2, warmup_updates=1,
-                checkpoint_every=2, holdout_fraction=0.0)  # fmt: skip
-    offline.pretrain(windows, sim_config(), offline_config(**base, implementation="reference"), tmp_path,
-                     stop_after=2, progress=False)  # fmt: skip
-    run = offline.pretrain(windows, sim_config(), offline_config(**base, implementation="fast"), tmp_path,
-                           progress=False)  # fmt: skip
+    base = dict(
+        updates=4,
+        batch_size=8,
+        context=4,
+        hidden=16,
+        dt_layers=1,
+        rtgp_heads=2,
+        warmup_updates=1,
+        checkpoint_every=2,
+        holdout_fraction=0.0,
+    )
+    offline.pretrain(
+        windows,
+        sim_config(),
+        offline_config(**base, implementation="reference"),
+        tmp_path,
+        stop_after=2,
+        progress=False,
+    )
+    run = offline.pretrain(
+        windows, sim_config(), offline_config(**base, implementation="fast"), tmp_path, progress=False
+    )
     assert run.update == 4 and run.history["update"] == [1, 2, 3, 4]
 
 
@@ -244,8 +271,10 @@ def test_tracked_checkpoint_loads_into_the_fast_implementation_and_predicts_alik
     params = load_params(repo_root() / "params.yaml")
     sim = sim_config(params["sim"])
     run_dir = repo_root() / "data" / "checkpoints" / "offline"
-    models = {impl: offline.load_pretrained(run_dir, offline_config(params["offline"], implementation=impl), sim)
-              for impl in ("reference", "fast")}  # fmt: skip
+    models = {
+        impl: offline.load_pretrained(run_dir, offline_config(params["offline"], implementation=impl), sim)
+        for impl in ("reference", "fast")
+    }
     g = torch.Generator().manual_seed(1)
     k = params["offline"]["context"]
     states = torch.randn(4, k, sim.n_humans, 13, generator=g)

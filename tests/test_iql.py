@@ -9,9 +9,10 @@ import torch
 
 from otofrl_lib.config import dataset_config, eval_config, iql_config, sim_config
 from otofrl_lib.data import dataset
+from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.models.iql import LOG_STD_MIN, GaussianActor, ValueNet
-from otofrl_lib.train import cql, iql
+from otofrl_lib.train import iql
 from otofrl_lib.train.common import CheckpointError, NonFiniteError
 
 SIM = sim_config()
@@ -28,8 +29,13 @@ def episodes():
 def synthetic(n=256, seed=0, action=(0.3, -0.2)):
     """Random states, one dataset action everywhere, zero reward, episodes that end."""
     states = np.random.default_rng(seed).normal(size=(n, 6)).astype(np.float32)
-    return {"states": states, "actions": np.tile(np.float32(action), (n, 1)), "rewards": np.zeros(n, np.float32),
-            "next_states": states, "terminated": np.ones(n, np.float32)}  # fmt: skip
+    return {
+        "states": states,
+        "actions": np.tile(np.float32(action), (n, 1)),
+        "rewards": np.zeros(n, np.float32),
+        "next_states": states,
+        "terminated": np.ones(n, np.float32),
+    }
 
 
 def test_the_expectile_loss_is_the_asymmetric_square():
@@ -75,10 +81,16 @@ def test_the_value_converges_to_the_expectile_of_the_target_q(tau):
     # tau-expectile of those Q's (the mean 0.25 at tau 0.5, 0.75 at tau 0.9), not their mean or max.
     rewards = np.array([0.0, 0.0, 0.0, 1.0], np.float32)
     actions = torch.tensor([[-0.6, 0.0], [-0.2, 0.0], [0.2, 0.0], [0.6, 0.0]])
-    batch = {"states": torch.zeros(4, 3), "actions": actions, "rewards": torch.as_tensor(rewards),
-             "next_states": torch.zeros(4, 3), "terminated": torch.ones(4)}  # fmt: skip
-    cfg = iql_config(updates=500, hidden=32, layers=1, expectile=tau, tau=1.0, critic_learning_rate=1e-2,
-                     value_learning_rate=1e-2)  # fmt: skip
+    batch = {
+        "states": torch.zeros(4, 3),
+        "actions": actions,
+        "rewards": torch.as_tensor(rewards),
+        "next_states": torch.zeros(4, 3),
+        "terminated": torch.ones(4),
+    }
+    cfg = iql_config(
+        updates=500, hidden=32, layers=1, expectile=tau, tau=1.0, critic_learning_rate=1e-2, value_learning_rate=1e-2
+    )
     torch.manual_seed(0)
     learner = iql.IQL(cfg, 3, 2, 1.0, torch.device("cpu"))
     for _ in range(cfg.updates):
@@ -111,7 +123,7 @@ def test_the_policy_acts_with_the_bounded_mean():
 
 
 def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     run = iql.train_iql(data, SIM, TINY, validation=val, progress=False)
     first, second = run.model, iql.train_iql(data, SIM, TINY, progress=False).model
@@ -131,7 +143,7 @@ def test_a_short_run_is_deterministic_and_yields_a_policy(episodes):
 
 
 def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     cfg = iql_config(updates=6, batch_size=16, hidden=16, layers=1, checkpoint_every=2, eval_every=3, device="cpu")
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     straight = iql.train_iql(data, SIM, cfg, validation=val, progress=False)
@@ -157,7 +169,7 @@ def same(a, b) -> bool:
 
 
 def test_a_foreign_or_corrupt_checkpoint_is_refused(tmp_path, episodes):
-    data = cql.transitions(episodes)
+    data = flat_transitions(episodes)
     cfg = iql_config(updates=2, batch_size=16, hidden=16, layers=1, device="cpu")
     path = tmp_path / "iql.pt"
     iql.train_iql(data, SIM, cfg, checkpoint=path, progress=False)

@@ -43,8 +43,9 @@ def test_a_tracked_checkpoint_replays_its_tracked_test_results(name):
     tracked = json.loads((ROOT / entry.metrics).read_text())
     policy = methods.load_policy(name)
     assert policy.name == tracked["method"] == name
-    result = evaluate(policy, sim_config(PARAMS["sim"]), eval_config(n_episodes=SCENARIOS, batch_size=SCENARIOS),
-                      progress=False)  # fmt: skip
+    result = evaluate(
+        policy, sim_config(PARAMS["sim"]), eval_config(n_episodes=SCENARIOS, batch_size=SCENARIOS), progress=False
+    )
     assert result.scenario_seeds.tolist() == tracked["scenario_seeds"][:SCENARIOS]
     for key, values in result.per_episode.items():
         expected = tracked["per_episode"][key][:SCENARIOS]

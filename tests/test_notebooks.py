@@ -11,9 +11,14 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "04_baselines.ipy
 
 @pytest.mark.parametrize("baseline", ["LSTM-RL", "SARL", "DS-RNN"])
 def test_notebook_04_trains_and_evaluates_each_online_baseline(baseline, tmp_path):
-    papermill.execute_notebook(str(NOTEBOOK), str(tmp_path / "out.ipynb"), kernel_name="python3",
-                               parameters={"baseline": baseline, "output_root": str(tmp_path)}, progress_bar=False,
-                               cwd=str(NOTEBOOK.parent))  # fmt: skip
+    papermill.execute_notebook(
+        str(NOTEBOOK),
+        str(tmp_path / "out.ipynb"),
+        kernel_name="python3",
+        parameters={"baseline": baseline, "output_root": str(tmp_path)},
+        progress_bar=False,
+        cwd=str(NOTEBOOK.parent),
+    )
     slug = baseline.lower().replace("-", "_")
     metrics = json.loads((tmp_path / "data" / "metrics" / f"{slug}.json").read_text())
     training = json.loads((tmp_path / "data" / "metrics" / f"{slug}_training.json").read_text())

@@ -8,13 +8,9 @@ import pytest
 import torch
 from torch.distributions import AffineTransform, Independent, Normal, TanhTransform, TransformedDistribution
 
+from otofrl_lib.models.distributions import SquashedGaussian
 from otofrl_lib.models.dt import DTConfig
-from otofrl_lib.models.odt import (
-    OnlineDecisionTransformer,
-    SquashedGaussian,
-    odt_losses,
-    temperature_loss,
-)
+from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, temperature_loss
 
 TINY = DTConfig(n_humans=2, hidden=16, n_layers=1, context=4, max_timestep=16, dropout=0.0)
 K, B = TINY.context, 3
@@ -124,7 +120,9 @@ def test_entropy_of_a_narrow_gaussian_is_the_linearised_closed_form():
     mean = torch.tensor([[0.3, -1.2]], dtype=torch.float64)
     log_std = torch.full_like(mean, -6.0)
     v_max = 0.7
-    per_component = 0.5 * math.log(2 * math.pi * math.e) + log_std + math.log(v_max) + torch.log(1 - torch.tanh(mean) ** 2)
+    per_component = (
+        0.5 * math.log(2 * math.pi * math.e) + log_std + math.log(v_max) + torch.log(1 - torch.tanh(mean) ** 2)
+    )
     expected = per_component.sum(-1)
     ours = SquashedGaussian(mean, log_std, v_max).entropy(4000, generator=torch.Generator().manual_seed(0))
     torch.testing.assert_close(ours, expected, rtol=0, atol=0.05)

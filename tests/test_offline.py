@@ -15,8 +15,20 @@ from otofrl_lib.train import common, offline
 from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
-TINY = offline_config(updates=6, batch_size=8, context=4, hidden=16, dt_layers=1, dt_heads=1, rtgp_heads=2,
-                      warmup_updates=2, checkpoint_every=2, eval_every=3, eval_episodes=4, holdout_fraction=0.25)
+TINY = offline_config(
+    updates=6,
+    batch_size=8,
+    context=4,
+    hidden=16,
+    dt_layers=1,
+    dt_heads=1,
+    rtgp_heads=2,
+    warmup_updates=2,
+    checkpoint_every=2,
+    eval_every=3,
+    eval_episodes=4,
+    holdout_fraction=0.25,
+)
 
 
 @pytest.fixture(scope="module")
@@ -49,8 +61,9 @@ def test_fixed_target_policy_follows_the_return_recursion(padded):
     t = int(policy.t[0])
     assert t > 1 and policy.rtg[0, 0] == pytest.approx(1.0)
     # R_{t+1} = (R_t - r_t) / gamma from the target on.
-    np.testing.assert_allclose(policy.rtg[0, 1:t], (policy.rtg[0, : t - 1] - policy.rewards[0, : t - 1]) / 0.9,
-                               rtol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(
+        policy.rtg[0, 1:t], (policy.rtg[0, : t - 1] - policy.rewards[0, : t - 1]) / 0.9, rtol=1e-5
+    )
     with pytest.raises(ValueError, match="exactly one"):
         DecisionTransformerPolicy(dt, max_steps=100, gamma=0.9)
 
@@ -83,8 +96,9 @@ def test_checkpoint_of_another_configuration_is_refused(padded, tmp_path):
 def test_pretraining_learns_and_records_validation(padded, tmp_path):
     cfg = offline_config(**{**TINY.__dict__, "updates": 60, "learning_rate": 3e-3, "dropout": 0.0})
     train, held = offline.split_holdout(padded, cfg)
-    run = offline.pretrain(train, SIM, cfg, tmp_path, validation=eval_config(split="val", n_episodes=4, batch_size=4),
-                           progress=False)  # fmt: skip
+    run = offline.pretrain(
+        train, SIM, cfg, tmp_path, validation=eval_config(split="val", n_episodes=4, batch_size=4), progress=False
+    )
     assert np.mean(run.history["dt_loss"][-10:]) < 0.7 * np.mean(run.history["dt_loss"][:5])
     assert np.mean(run.history["rtgp_loss"][-10:]) < 0.7 * np.mean(run.history["rtgp_loss"][:5])
     assert run.history["validation"]["step"] == [3 * i for i in range(1, 21)]

@@ -13,8 +13,18 @@ from otofrl_lib.train.common import CheckpointError, episode_digest
 
 SIM = sim_config()
 HORIZON = SIM.max_steps + 1
-OFF = offline_config(updates=4, batch_size=8, context=4, hidden=32, dt_layers=1, rtgp_heads=2, warmup_updates=1,
-                     dropout=0.0, checkpoint_every=4, holdout_fraction=0.0)  # fmt: skip
+OFF = offline_config(
+    updates=4,
+    batch_size=8,
+    context=4,
+    hidden=32,
+    dt_layers=1,
+    rtgp_heads=2,
+    warmup_updates=1,
+    dropout=0.0,
+    checkpoint_every=4,
+    holdout_fraction=0.0,
+)
 VAL = eval_config(split="val", n_episodes=16, batch_size=16)
 
 
@@ -31,16 +41,23 @@ def fresh_models(seed=0):
 
 def run(windows, cfg, validation=None, models=None, *, sim=SIM, checkpoint=None, stop_after=None):
     dt, rtgp = models or fresh_models()
-    replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
-                                  OFF.gamma, HORIZON)  # fmt: skip
+    replay = online.hybrid_replay(
+        EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context, OFF.gamma, HORIZON
+    )
     learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=sim.max_steps)
-    return online.finetune(learner, replay, sim, cfg, validation=validation, checkpoint=checkpoint,
-                           stop_after=stop_after, progress=False), replay  # fmt: skip
+    return online.finetune(
+        learner, replay, sim, cfg, validation=validation, checkpoint=checkpoint, stop_after=stop_after, progress=False
+    ), replay
 
 
 def test_fast_and_slow_update_counts_follow_the_parameters(windows):
-    cfg = online_config(transitions=300, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
-                        rtgp_updates_per_iteration=3)  # fmt: skip
+    cfg = online_config(
+        transitions=300,
+        episodes_per_iteration=4,
+        batch_size=8,
+        dt_updates_per_iteration=1,
+        rtgp_updates_per_iteration=3,
+    )
     result, _ = run(windows, cfg)
     iterations = result.history["iteration"][-1]
     assert iterations >= 1
@@ -81,8 +98,15 @@ def test_same_seed_same_curves(windows):
 def test_fine_tuning_improves_a_weak_policy(windows):
     # An untrained DT barely moves and is run over by the humans; blending in the ORCA data
     # of D_p must teach it to reach goals within a few thousand online transitions.
-    cfg = online_config(transitions=4000, episodes_per_iteration=8, batch_size=32, dt_updates_per_iteration=30,
-                        dt_learning_rate=1e-3, use_rtgp=False, eval_every=1000)  # fmt: skip
+    cfg = online_config(
+        transitions=4000,
+        episodes_per_iteration=8,
+        batch_size=32,
+        dt_updates_per_iteration=30,
+        dt_learning_rate=1e-3,
+        use_rtgp=False,
+        eval_every=1000,
+    )
     result, _ = run(windows, cfg, VAL)
     rewards, success = result.history["validation"]["reward"], result.history["validation"]["success_rate"]
     assert len(rewards) == 2  # before and after
@@ -123,7 +147,9 @@ def test_odt_pretrains_and_fine_tunes_end_to_end(windows):
     start_temperature = float(learner.model.temperature().detach())
     replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
     result = online.finetune(learner, replay, SIM, cfg, progress=False)
-    assert result.online_transitions >= 200 and len(result.history["odt_temperature"]) == result.history["iteration"][-1]
+    assert (
+        result.online_transitions >= 200 and len(result.history["odt_temperature"]) == result.history["iteration"][-1]
+    )
     # Adam's first step is exactly lr * sign(gradient): the temperature moves towards -|A|.
     first_entropy, first_temperature = result.history["odt_entropy"][0], result.history["odt_temperature"][0]
     assert first_entropy != learner.model.target_entropy
@@ -132,16 +158,22 @@ def test_odt_pretrains_and_fine_tunes_end_to_end(windows):
 
 def test_bf16_online_updates_track_fp32(windows):
     """The DT, RTGP and ODT updates under a bf16 autocast follow their fp32 losses on the same draws."""
-    cfg = online_config(transitions=100, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=2,
-                        rtgp_updates_per_iteration=2)  # fmt: skip
+    cfg = online_config(
+        transitions=100,
+        episodes_per_iteration=4,
+        batch_size=8,
+        dt_updates_per_iteration=2,
+        rtgp_updates_per_iteration=2,
+    )
     bf16 = offline_config(**{**OFF.__dict__, "precision": "bf16"})
     losses = {}
     for off in (OFF, bf16):
         torch.manual_seed(0)
         dt, rtgp = offline.build_models(off, SIM)
         learner = online.OtofrlLearner(dt, rtgp, cfg, off, target_return=1.0, max_steps=SIM.max_steps)
-        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, off.context,
-                                      off.gamma, HORIZON)  # fmt: skip
+        replay = online.hybrid_replay(
+            EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, off.context, off.gamma, HORIZON
+        )
         otofrl = learner.train_iteration(replay, np.random.default_rng(0))
         odt_learner, _, _ = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5, progress=False)
         losses[off.precision] = otofrl | odt_learner.update(windows.sample(8, np.random.default_rng(1)))
@@ -164,17 +196,27 @@ def _tensors(state):
 
 
 def test_resume_after_interruption_equals_uninterrupted(windows, tmp_path):
-    cfg = online_config(transitions=600, episodes_per_iteration=2, batch_size=8, dt_updates_per_iteration=2,
-                        rtgp_updates_per_iteration=3, replay_capacity=250, eval_every=2, checkpoint_every=2)  # fmt: skip
+    cfg = online_config(
+        transitions=600,
+        episodes_per_iteration=2,
+        batch_size=8,
+        dt_updates_per_iteration=2,
+        rtgp_updates_per_iteration=3,
+        replay_capacity=250,
+        eval_every=2,
+        checkpoint_every=2,
+    )
     small_val = eval_config(split="val", n_episodes=4, batch_size=4)
 
     def go(path, stop_after=None):
         dt, rtgp = fresh_models()
-        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
-                                      OFF.gamma, HORIZON)  # fmt: skip
+        replay = online.hybrid_replay(
+            EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context, OFF.gamma, HORIZON
+        )
         learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=SIM.max_steps)
-        return online.finetune(learner, replay, SIM, cfg, validation=small_val, checkpoint=path,
-                               stop_after=stop_after, progress=False), replay  # fmt: skip
+        return online.finetune(
+            learner, replay, SIM, cfg, validation=small_val, checkpoint=path, stop_after=stop_after, progress=False
+        ), replay
 
     whole, whole_replay = go(None)
     interrupted, _ = go(tmp_path / "run.pt", stop_after=3)  # an odd count: saved off the cadence
@@ -189,14 +231,20 @@ def test_resume_after_interruption_equals_uninterrupted(windows, tmp_path):
 
 
 def test_online_checkpoint_of_another_config_or_other_weights_is_refused(windows, tmp_path):
-    cfg = online_config(transitions=100, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
-                        rtgp_updates_per_iteration=1)  # fmt: skip
+    cfg = online_config(
+        transitions=100,
+        episodes_per_iteration=4,
+        batch_size=8,
+        dt_updates_per_iteration=1,
+        rtgp_updates_per_iteration=1,
+    )
     path = tmp_path / "run.pt"
 
     def go(cfg, seed=0):
         dt, rtgp = fresh_models(seed)
-        replay = online.hybrid_replay(EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context,
-                                      OFF.gamma, HORIZON)  # fmt: skip
+        replay = online.hybrid_replay(
+            EpisodeSource(windows, np.ones(len(windows.lengths))), cfg, OFF.context, OFF.gamma, HORIZON
+        )
         learner = online.OtofrlLearner(dt, rtgp, cfg, OFF, target_return=1.0, max_steps=SIM.max_steps)
         return online.finetune(learner, replay, SIM, cfg, checkpoint=path, stop_after=1, progress=False)
 
@@ -213,8 +261,13 @@ def test_online_checkpoint_of_another_config_or_other_weights_is_refused(windows
 
 def test_checkpoint_keeps_d_o_as_seeds_and_actions_and_refuses_a_changed_simulator(windows, tmp_path):
     # A budget one iteration leaves unfinished: only an unfinished run rebuilds D_o.
-    cfg = online_config(transitions=10_000, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
-                        rtgp_updates_per_iteration=1)  # fmt: skip
+    cfg = online_config(
+        transitions=10_000,
+        episodes_per_iteration=4,
+        batch_size=8,
+        dt_updates_per_iteration=1,
+        rtgp_updates_per_iteration=1,
+    )
     path = tmp_path / "run.pt"
     _, replay = run(windows, cfg, checkpoint=path, stop_after=1)
     saved = torch.load(path, weights_only=False)["replay"]
@@ -228,8 +281,9 @@ def test_a_finished_run_is_returned_without_rebuilding_d_o(windows, tmp_path):
     """Only training reads D_o, so a finished run loads where the simulator replays D_o otherwise (written
     with numpy's SVML kernels, before otofrl_lib.sim.libm; here another sim config), which the test above refuses for an
     unfinished one."""
-    cfg = online_config(transitions=60, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
-                        rtgp_updates_per_iteration=1)  # fmt: skip
+    cfg = online_config(
+        transitions=60, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1, rtgp_updates_per_iteration=1
+    )
     done, _ = run(windows, cfg, checkpoint=tmp_path / "run.pt")
     again, replay = run(windows, cfg, sim=sim_config(human_v_pref=0.9), checkpoint=tmp_path / "run.pt")
     assert again.online_transitions == done.online_transitions >= cfg.transitions and again.history == done.history
@@ -240,19 +294,28 @@ def test_a_finished_run_is_returned_without_rebuilding_d_o(windows, tmp_path):
 def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp_path):
     episodes = dataset.collect(SIM, dataset_config(n_episodes=16, batch_size=16), progress=False)
     off = offline_config(**{**OFF.__dict__, "updates": 6, "checkpoint_every": 2})
-    cfg = online_config(transitions=200, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1,
-                        checkpoint_every=1)  # fmt: skip
+    cfg = online_config(
+        transitions=200, episodes_per_iteration=4, batch_size=8, dt_updates_per_iteration=1, checkpoint_every=1
+    )
 
     def go(folder, stop_pretraining=None, stop_online=None):
-        learner, history, seconds = odt.pretrain_odt(windows, SIM, off, cfg, eval_target=0.5,
-                                                     checkpoint=folder / "pre.pt", stop_after=stop_pretraining,
-                                                     progress=False)  # fmt: skip
+        learner, history, seconds = odt.pretrain_odt(
+            windows,
+            SIM,
+            off,
+            cfg,
+            eval_target=0.5,
+            checkpoint=folder / "pre.pt",
+            stop_after=stop_pretraining,
+            progress=False,
+        )
         assert seconds > 0  # summed over the resumed parts
         if stop_pretraining is not None:
             return None, history
         replay = odt.odt_replay(episodes, cfg, OFF.context, OFF.gamma, HORIZON)
-        return online.finetune(learner, replay, SIM, cfg, checkpoint=folder / "online.pt", stop_after=stop_online,
-                               progress=False), history  # fmt: skip
+        return online.finetune(
+            learner, replay, SIM, cfg, checkpoint=folder / "online.pt", stop_after=stop_online, progress=False
+        ), history
 
     whole, whole_history = go(tmp_path / "a")
     go(tmp_path / "b", stop_pretraining=3)
@@ -263,5 +326,6 @@ def test_odt_pretraining_and_fine_tuning_resume_as_if_uninterrupted(windows, tmp
     torch.testing.assert_close(_all_weights(resumed.learner), _all_weights(whole.learner), rtol=0, atol=0)
     other = online_config(**{**cfg.__dict__, "odt_init_temperature": 0.2})
     with pytest.raises(CheckpointError, match="online.odt_init_temperature: checkpoint 0.1 vs config 0.2"):
-        odt.pretrain_odt(windows, SIM, off, other, eval_target=0.5, checkpoint=tmp_path / "a" / "pre.pt",
-                         progress=False)  # fmt: skip
+        odt.pretrain_odt(
+            windows, SIM, off, other, eval_target=0.5, checkpoint=tmp_path / "a" / "pre.pt", progress=False
+        )

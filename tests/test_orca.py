@@ -47,9 +47,15 @@ def random_scenes(rng, n):
     ranks = np.argsort(rng.random((n, M)), axis=1)
     nb_mask = ranks < n_real[:, None]
     return dict(
-        position=f32(position), velocity=f32(velocity), radius=f32(radius), max_speed=f32(max_speed),
-        pref_velocity=f32(pref_velocity), nb_position=f32(nb_position), nb_velocity=f32(nb_velocity),
-        nb_radius=f32(nb_radius), nb_mask=nb_mask,
+        position=f32(position),
+        velocity=f32(velocity),
+        radius=f32(radius),
+        max_speed=f32(max_speed),
+        pref_velocity=f32(pref_velocity),
+        nb_position=f32(nb_position),
+        nb_velocity=f32(nb_velocity),
+        nb_radius=f32(nb_radius),
+        nb_mask=nb_mask,
     )
 
 
@@ -60,12 +66,28 @@ def rvo2_direct(s, params):
     for a in range(len(out)):
         sim = pyrvo.RVOSimulator()
         sim.set_time_step(params.time_step)
-        sim.add_agent(tuple(s["position"][a]), nd, mn, th, th, float(s["radius"][a]), float(s["max_speed"][a]),
-                      tuple(s["velocity"][a]))
+        sim.add_agent(
+            tuple(s["position"][a]),
+            nd,
+            mn,
+            th,
+            th,
+            float(s["radius"][a]),
+            float(s["max_speed"][a]),
+            tuple(s["velocity"][a]),
+        )
         sim.set_agent_pref_velocity(0, tuple(s["pref_velocity"][a]))
         for m in np.flatnonzero(s["nb_mask"][a]):
-            sim.add_agent(tuple(s["nb_position"][a, m]), nd, mn, th, th, float(s["nb_radius"][a, m]), 1.0,
-                          tuple(s["nb_velocity"][a, m]))
+            sim.add_agent(
+                tuple(s["nb_position"][a, m]),
+                nd,
+                mn,
+                th,
+                th,
+                float(s["nb_radius"][a, m]),
+                1.0,
+                tuple(s["nb_velocity"][a, m]),
+            )
         sim.do_step()
         out[a] = sim.get_agent_velocity(0).to_tuple()
     return out
@@ -90,8 +112,9 @@ def agreement():
         beyond.append(np.any(real & (d >= nd), axis=1))
         capped.append(real.sum(1) > mn)
     cat = np.concatenate
-    return dict(ours=cat(ours), ref=cat(ref), feasible=cat(feas), overlap=cat(overlap), beyond=cat(beyond),
-                capped=cat(capped))
+    return dict(
+        ours=cat(ours), ref=cat(ref), feasible=cat(feas), overlap=cat(overlap), beyond=cat(beyond), capped=cat(capped)
+    )
 
 
 def test_scene_mix_covers_the_cases(agreement):
@@ -109,8 +132,10 @@ def test_matches_rvo2_where_feasible(agreement):
     err = np.abs(agreement["ours"] - agreement["ref"]).max(axis=1)
     feasible = agreement["feasible"]
     bad = np.flatnonzero(feasible & (err > TOL))
-    print(f"\nORCA vs RVO2: {feasible.sum()} feasible scenes of {len(err)}, max |diff| {err[feasible].max():.2e}, "
-          f"{len(bad)} beyond {TOL}")
+    print(
+        f"\nORCA vs RVO2: {feasible.sum()} feasible scenes of {len(err)}, max |diff| {err[feasible].max():.2e}, "
+        f"{len(bad)} beyond {TOL}"
+    )
     assert len(bad) == 0, f"scenes {bad[:10]} differ from RVO2 by {err[bad[:10]]}"
 
 
@@ -118,8 +143,10 @@ def test_matches_rvo2_mostly_where_infeasible(agreement):
     err = np.abs(agreement["ours"] - agreement["ref"]).max(axis=1)
     infeasible = ~agreement["feasible"]
     frac = np.mean(err[infeasible] <= TOL)
-    print(f"\nORCA vs RVO2: {infeasible.sum()} infeasible (linearProgram3) scenes, "
-          f"{frac:.4f} within {TOL}, median |diff| {np.median(err[infeasible]):.2e}")
+    print(
+        f"\nORCA vs RVO2: {infeasible.sum()} infeasible (linearProgram3) scenes, "
+        f"{frac:.4f} within {TOL}, median |diff| {np.median(err[infeasible]):.2e}"
+    )
     assert frac >= 0.9
 
 
@@ -131,26 +158,48 @@ PARAMS = orca.OrcaParams()
 def solve(position, velocity, radius, max_speed, pref, nb_position, nb_velocity, nb_radius, params=PARAMS):
     nb_position = np.asarray(nb_position, float).reshape(len(position), -1, 2)
     return orca.orca_velocities(
-        np.asarray(position, float), np.asarray(velocity, float), np.asarray(radius, float),
-        np.asarray(max_speed, float), np.asarray(pref, float), nb_position,
-        np.asarray(nb_velocity, float).reshape(nb_position.shape), np.asarray(nb_radius, float).reshape(nb_position.shape[:2]),
-        np.ones(nb_position.shape[:2], dtype=bool), params,
+        np.asarray(position, float),
+        np.asarray(velocity, float),
+        np.asarray(radius, float),
+        np.asarray(max_speed, float),
+        np.asarray(pref, float),
+        nb_position,
+        np.asarray(nb_velocity, float).reshape(nb_position.shape),
+        np.asarray(nb_radius, float).reshape(nb_position.shape[:2]),
+        np.ones(nb_position.shape[:2], dtype=bool),
+        params,
     )
 
 
 def test_lone_agent_takes_its_preferred_velocity_clipped():
     pref = np.array([[0.3, -0.4], [3.0, 4.0], [0.0, 0.0]])  # inside, outside (norm 5), zero
     new, feasible = orca.orca_velocities(
-        np.zeros((3, 2)), np.ones((3, 2)), np.full(3, 0.3), np.full(3, 1.0), pref,
-        np.zeros((3, 0, 2)), np.zeros((3, 0, 2)), np.zeros((3, 0)), np.zeros((3, 0), bool), PARAMS,
+        np.zeros((3, 2)),
+        np.ones((3, 2)),
+        np.full(3, 0.3),
+        np.full(3, 1.0),
+        pref,
+        np.zeros((3, 0, 2)),
+        np.zeros((3, 0, 2)),
+        np.zeros((3, 0)),
+        np.zeros((3, 0), bool),
+        PARAMS,
     )
     np.testing.assert_allclose(new, [[0.3, -0.4], [0.6, 0.8], [0.0, 0.0]], atol=1e-12)
     assert feasible.all()
     # A neighbour masked out, or beyond neighbor_dist, is no neighbour.
     for mask, pos in [(False, [1.0, 0.0]), (True, [20.0, 0.0])]:
         new, _ = orca.orca_velocities(
-            np.zeros((1, 2)), np.zeros((1, 2)), [0.3], [1.0], [[1.0, 0.0]], np.array([[pos]]),
-            np.array([[[-1.0, 0.0]]]), np.array([[0.3]]), np.array([[mask]]), PARAMS,
+            np.zeros((1, 2)),
+            np.zeros((1, 2)),
+            [0.3],
+            [1.0],
+            [[1.0, 0.0]],
+            np.array([[pos]]),
+            np.array([[[-1.0, 0.0]]]),
+            np.array([[0.3]]),
+            np.array([[mask]]),
+            PARAMS,
         )
         np.testing.assert_allclose(new, [[1.0, 0.0]], atol=1e-12)
 
@@ -167,8 +216,14 @@ def test_head_on_agents_deviate_and_respect_half_plane():
     assert np.all(np.linalg.norm(new - vel, axis=1) > 1e-3)
     # Each result lies in its own ORCA half-plane: det(direction, point - v) <= 0.
     direction, point, active = orca.orca_lines(
-        pos, vel, np.array([0.3, 0.3]), pos[::-1, None], vel[::-1, None], np.full((2, 1), 0.3),
-        np.ones((2, 1), bool), PARAMS,
+        pos,
+        vel,
+        np.array([0.3, 0.3]),
+        pos[::-1, None],
+        vel[::-1, None],
+        np.full((2, 1), 0.3),
+        np.ones((2, 1), bool),
+        PARAMS,
     )
     assert active.all()
     det = direction[:, 0, 0] * (point[:, 0, 1] - new[:, 1]) - direction[:, 0, 1] * (point[:, 0, 0] - new[:, 0])

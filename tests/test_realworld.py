@@ -125,18 +125,39 @@ def test_a_log_without_detections_near_an_odometry_stamp_is_refused(tmp_path):
 
 def test_the_command_line_evaluates_a_method_on_any_ethucy_file(tmp_path):
     rng = np.random.default_rng(5)
-    lines = [f"{10 * k:.1f}\t{p + 1:.1f}\t{-4 + 0.4 * k + p:.3f}\t{rng.uniform(-3, 3):.3f}"
-             for p in range(4) for k in range(80)]  # fmt: skip
+    lines = [
+        f"{10 * k:.1f}\t{p + 1:.1f}\t{-4 + 0.4 * k + p:.3f}\t{rng.uniform(-3, 3):.3f}"
+        for p in range(4)
+        for k in range(80)
+    ]
     path = tmp_path / "scene.txt"
     path.write_text("\n".join(lines) + "\n")
-    run = subprocess.run([sys.executable, "-m", "otofrl_lib.realworld", "evaluate", "--trajectories", str(path),
-                          "--method", "ORCA", "--windows", "3"], capture_output=True, text=True, check=True)  # fmt: skip
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "otofrl_lib.realworld",
+            "evaluate",
+            "--trajectories",
+            str(path),
+            "--method",
+            "ORCA",
+            "--windows",
+            "3",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     result = json.loads(run.stdout.strip().splitlines()[-1])
     assert result["method"] == "ORCA" and result["windows"] == 3 and result["summary"]["episodes"] == 3
     bad = tmp_path / "bad.txt"
     bad.write_text("0\t1\t0.0\n")
-    run = subprocess.run([sys.executable, "-m", "otofrl_lib.realworld", "evaluate", "--trajectories", str(bad),
-                          "--method", "ORCA"], capture_output=True, text=True)  # fmt: skip
+    run = subprocess.run(
+        [sys.executable, "-m", "otofrl_lib.realworld", "evaluate", "--trajectories", str(bad), "--method", "ORCA"],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 2 and "bad.txt, line 1: found 3 columns, expected 4" in run.stderr
 
 

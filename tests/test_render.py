@@ -24,9 +24,16 @@ def make_episode(T=8, N=3, collide=False, dt=0.25):
     collisions = np.zeros(T, dtype=bool)
     if collide and T:
         collisions[-1] = True
-    return dict(robot_positions=robot, robot_goal=np.array([0.0, 4.0]), robot_radius=0.3,
-                human_positions=humans, human_goals=goals, human_radius=0.3, dt=dt,
-                collisions=collisions)
+    return dict(
+        robot_positions=robot,
+        robot_goal=np.array([0.0, 4.0]),
+        robot_radius=0.3,
+        human_positions=humans,
+        human_goals=goals,
+        human_radius=0.3,
+        dt=dt,
+        collisions=collisions,
+    )
 
 
 def n_circles(ax):
@@ -73,13 +80,16 @@ def test_animate_episode_writes_gif(tmp_path, T, N):
     assert plt.get_fignums() == before
 
 
-@pytest.mark.parametrize("key,value,needle", [
-    ("human_positions", np.zeros((8, 3, 2)), "human_positions has 8 steps but robot_positions has 9"),
-    ("human_goals", np.zeros((9, 2, 2)), "human_goals"),
-    ("human_radius", np.array([0.3, 0.3]), "human_radius"),
-    ("collisions", np.zeros(9, dtype=bool), "collisions"),
-    ("robot_goal", np.zeros(3), "robot_goal"),
-])
+@pytest.mark.parametrize(
+    "key,value,needle",
+    [
+        ("human_positions", np.zeros((8, 3, 2)), "human_positions has 8 steps but robot_positions has 9"),
+        ("human_goals", np.zeros((9, 2, 2)), "human_goals"),
+        ("human_radius", np.array([0.3, 0.3]), "human_radius"),
+        ("collisions", np.zeros(9, dtype=bool), "collisions"),
+        ("robot_goal", np.zeros(3), "robot_goal"),
+    ],
+)
 def test_mismatched_shapes_raise(tmp_path, key, value, needle):
     ep = make_episode(8, 3)
     ep[key] = value
@@ -160,31 +170,54 @@ def test_episode_arrays_of_a_rollout_episode_plot():
 
 
 def test_radar_map_draws_people_command_and_goal_and_refuses_bad_shapes(tmp_path):
-    ax = render.radar_map(people=np.array([[1.0, 0.5], [-2.0, 1.0]]), command=np.array([0.8, 0.1]),
-                          goal=np.array([12.0, 0.0]), radar_range=5.0, title="t = 0")  # fmt: skip
+    ax = render.radar_map(
+        people=np.array([[1.0, 0.5], [-2.0, 1.0]]),
+        command=np.array([0.8, 0.1]),
+        goal=np.array([12.0, 0.0]),
+        radar_range=5.0,
+        title="t = 0",
+    )
     assert ax.get_xlim() == (-5.0, 5.0) and ax.get_title() == "t = 0"
     assert n_circles(ax) == 2  # one disc per person
     goal_marker = [line for line in ax.lines if line.get_marker() == "*"][0]
     assert goal_marker.get_xdata()[0] == pytest.approx(4.75)  # out of range: drawn on the rim
     with pytest.raises(ValueError, match="radar_map needs people"):
         render.radar_map(people=np.zeros(2), command=np.zeros(2), goal=np.zeros(2))
-    out = render.animate_radar(tmp_path / "radar.gif", people=[np.zeros((0, 2)), np.array([[1.0, 1.0]])],
-                               commands=np.zeros((2, 2)), goals=np.ones((2, 2)), times=np.array([0.0, 0.25]), dpi=30)  # fmt: skip
+    out = render.animate_radar(
+        tmp_path / "radar.gif",
+        people=[np.zeros((0, 2)), np.array([[1.0, 1.0]])],
+        commands=np.zeros((2, 2)),
+        goals=np.ones((2, 2)),
+        times=np.array([0.0, 0.25]),
+        dpi=30,
+    )
     with Image.open(out) as im:
         assert getattr(im, "n_frames", 1) == 2
     with pytest.raises(ValueError, match="one entry per state"):
-        render.animate_radar(tmp_path / "bad.gif", people=[np.zeros((0, 2))], commands=np.zeros((2, 2)),
-                             goals=np.ones((2, 2)), times=np.zeros(2))  # fmt: skip
+        render.animate_radar(
+            tmp_path / "bad.gif",
+            people=[np.zeros((0, 2))],
+            commands=np.zeros((2, 2)),
+            goals=np.ones((2, 2)),
+            times=np.zeros(2),
+        )
 
 
 def test_plot_recorded_window_draws_each_present_track():
     people = np.full((5, 3, 2), np.nan)
     people[:, 0] = np.linspace([0, 0], [1, 1], 5)  # present throughout
     people[2:, 1] = np.linspace([3, 0], [3, 2], 3)  # enters at step 2; pedestrian 2 never appears
-    ax = render.plot_recorded_window(people=people, robot_positions=np.linspace([0, -2], [0, 2], 5),
-                                     robot_goal=[0, 2], robot_radius=0.3, dt=0.25, title="w")  # fmt: skip
+    ax = render.plot_recorded_window(
+        people=people,
+        robot_positions=np.linspace([0, -2], [0, 2], 5),
+        robot_goal=[0, 2],
+        robot_radius=0.3,
+        dt=0.25,
+        title="w",
+    )
     tracks = [line for line in ax.lines if line.get_color() == "tab:blue" and line.get_marker() in ("None", "")]
     assert len(tracks) == 2 and ax.get_title() == "w"
     with pytest.raises(ValueError, match="needs people"):
-        render.plot_recorded_window(people=people, robot_positions=np.zeros((4, 2)), robot_goal=[0, 2],
-                                    robot_radius=0.3, dt=0.25)  # fmt: skip
+        render.plot_recorded_window(
+            people=people, robot_positions=np.zeros((4, 2)), robot_goal=[0, 2], robot_radius=0.3, dt=0.25
+        )

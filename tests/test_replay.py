@@ -16,9 +16,15 @@ def episode(rewards, seed=0):
     t = len(rewards)
     obs = np.zeros((t + 1, 2, 13), np.float32)
     obs[:, 0, 0] = np.arange(t + 1)
-    return {"observations": obs, "actions": np.zeros((t, 2), np.float32), "rewards": np.asarray(rewards, float),
-            "terminations": np.eye(1, t, t - 1, dtype=bool)[0], "truncations": np.zeros(t, bool),
-            "infos": {}, "seed": seed}  # fmt: skip
+    return {
+        "observations": obs,
+        "actions": np.zeros((t, 2), np.float32),
+        "rewards": np.asarray(rewards, float),
+        "terminations": np.eye(1, t, t - 1, dtype=bool)[0],
+        "truncations": np.zeros(t, bool),
+        "infos": {},
+        "seed": seed,
+    }
 
 
 def source(episodes, errors=None):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from dvc.repo import Repo
 
 from otofrl_lib import methods, pipeline, results
 from otofrl_lib.paths import repo_root
@@ -45,11 +46,15 @@ def _metrics(name: str, events: list[int], seeds: list[int] | None = None) -> di
     ret = np.where(event == SUCCESS, 0.9, -0.25)
     return {
         "method": name,
-        "summary": {"episodes": n, "success_rate": float(np.mean(event == SUCCESS)),
-                    "collision_rate": float(np.mean(event == COLLISION)), "timeout_rate": float(np.mean(event == TIMEOUT)),
-                    "navigation_time": float(time[event == SUCCESS].mean()) if SUCCESS in event else math.nan,
-                    "reward": float(ret.mean()),
-                    "efficiency": 0.1},  # fmt: skip
+        "summary": {
+            "episodes": n,
+            "success_rate": float(np.mean(event == SUCCESS)),
+            "collision_rate": float(np.mean(event == COLLISION)),
+            "timeout_rate": float(np.mean(event == TIMEOUT)),
+            "navigation_time": float(time[event == SUCCESS].mean()) if SUCCESS in event else math.nan,
+            "reward": float(ret.mean()),
+            "efficiency": 0.1,
+        },
         "transitions_consumed": 1000,
         "scenario_seeds": seeds or list(range(n)),
         "per_episode": {"event": events, "time": time.tolist(), "return": ret.tolist()},
@@ -63,7 +68,9 @@ def _write(tmp_path, metrics: dict):
 
 
 def test_rows_come_in_the_order_given_with_the_paper_below_ours(tmp_path):
-    paths = {name: _write(tmp_path, _metrics(name, [SUCCESS, COLLISION, SUCCESS, TIMEOUT])) for name in ("ORCA", "DT+RTGP")}
+    paths = {
+        name: _write(tmp_path, _metrics(name, [SUCCESS, COLLISION, SUCCESS, TIMEOUT])) for name in ("ORCA", "DT+RTGP")
+    }
     rows = results.load_rows(paths, confidence=0.95, resamples=100, seed=0)
     assert [r.method for r in rows] == ["ORCA", "DT+RTGP"]
     assert rows[0].success.value == 0.5 and rows[0].timeout.value == 0.25 and rows[0].transitions == 1000
@@ -113,13 +120,15 @@ def test_the_generated_block_is_replaced_and_nothing_else(tmp_path):
     assert readme.read_text() == "no markers\n"
 
 
-@pytest.mark.parametrize("name", ["figures/table2.md", "figures/table_real_world.md", "figures/pipeline.md",
-                                  "figures/benchmark.md"])
+@pytest.mark.parametrize(
+    "name", ["figures/table2.md", "figures/table_real_world.md", "figures/pipeline.md", "figures/benchmark.md"]
+)
 def test_the_readme_holds_the_generated_tables(name):
     table = ROOT / name
     assert table.is_file(), f"{name} is written by `dvc repro results`"
     assert results.generated_block((ROOT / "README.md").read_text(), name) == table.read_text(), (
-        f"the README's copy of {name} differs from it: run `dvc repro results`, never edit it by hand")
+        f"the README's copy of {name} differs from it: run `dvc repro results`, never edit it by hand"
+    )
 
 
 def test_the_generated_pipeline_table_is_the_tracked_records():
@@ -132,10 +141,15 @@ def test_the_generated_table_is_the_tracked_metrics():
 
     params = load_params(ROOT / "params.yaml")
     cfg = results_config(params["results"])
-    rows = results.load_rows({name: ROOT / m.metrics for name, m in methods.METHODS.items()}, confidence=cfg.confidence,
-                             resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed)  # fmt: skip
+    rows = results.load_rows(
+        {name: ROOT / m.metrics for name, m in methods.METHODS.items()},
+        confidence=cfg.confidence,
+        resamples=cfg.bootstrap_resamples,
+        seed=cfg.bootstrap_seed,
+    )
     assert (ROOT / "figures" / "table2.md").read_text() == results.markdown(
-        rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit)
+        rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit
+    )
 
 
 def test_showcase_scenarios_follow_their_rules():
@@ -162,11 +176,22 @@ def test_the_real_world_table_is_the_tracked_replay():
     cfg = results_config(params["results"])
     real_world = json.loads((ROOT / "data" / "metrics" / "real_world.json").read_text())
     assert sorted(real_world["methods"]) == sorted(methods.METHODS), "every method played the real-world windows"
-    rows = [results.method_row(real_world["methods"][name], confidence=cfg.confidence,
-                               resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed) for name in methods.METHODS]  # fmt: skip
+    rows = [
+        results.method_row(
+            real_world["methods"][name],
+            confidence=cfg.confidence,
+            resamples=cfg.bootstrap_resamples,
+            seed=cfg.bootstrap_seed,
+        )
+        for name in methods.METHODS
+    ]
     assert (ROOT / "figures" / "table_real_world.md").read_text() == results.markdown(
-        rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit, paper={},
-        episodes_are=f"windows of {real_world['trajectories']}")
+        rows,
+        cfg.confidence,
+        eval_config(params["evaluation"]).efficiency_unit,
+        paper={},
+        episodes_are=f"windows of {real_world['trajectories']}",
+    )
 
 
 def test_projected_hours_scale_each_kind_of_work_by_its_measured_ratio(tmp_path):
@@ -174,11 +199,19 @@ def test_projected_hours_scale_each_kind_of_work_by_its_measured_ratio(tmp_path)
     metrics = tmp_path / "data" / "metrics"
     metrics.mkdir(parents=True)
     rates = {"dt_bf16_reference": 2.0, "dt_bf16_fast": 4.0, "rtgp_bf16_reference": 1.0, "rtgp_bf16_fast": 2.0}
-    (metrics / "bench_train.json").write_text(json.dumps({
-        "precision": "bf16", "updates": {key: {"updates_per_s": rate} for key, rate in rates.items()},
-        "speedups": {"dt_bf16": 2.0}, "online_iteration_seconds": {"reference": 60.0, "fast": 30.0}}))  # fmt: skip
-    (metrics / "online_training.json").write_text(json.dumps({
-        "OTOFRL": {"seconds": 1000.0}, "ODT": {"seconds": 400.0}, "odt_pretrain_seconds": 100.0}))  # fmt: skip
+    (metrics / "bench_train.json").write_text(
+        json.dumps(
+            {
+                "precision": "bf16",
+                "updates": {key: {"updates_per_s": rate} for key, rate in rates.items()},
+                "speedups": {"dt_bf16": 2.0},
+                "online_iteration_seconds": {"reference": 60.0, "fast": 30.0},
+            }
+        )
+    )
+    (metrics / "online_training.json").write_text(
+        json.dumps({"OTOFRL": {"seconds": 1000.0}, "ODT": {"seconds": 400.0}, "odt_pretrain_seconds": 100.0})
+    )
     assert pipeline.projected_seconds("offline", tmp_path, "reference") == 100 * (1 / 2 + 1 / 1)
     assert pipeline.projected_seconds("offline", tmp_path, "fast") == 100 * (1 / 4 + 1 / 2)
     # OTOFRL's run by the iteration ratio; ODT and its pre-training (DT updates alone) by the DT's.
@@ -187,61 +220,87 @@ def test_projected_hours_scale_each_kind_of_work_by_its_measured_ratio(tmp_path)
     assert pipeline.projected_seconds("results", tmp_path, "fast") == 0.0  # trains nothing
 
 
-def _benchmark_stage(notebook: str, option: str, metrics: str) -> dict:
-    return {"cmd": f"papermill notebooks/{notebook} out.ipynb {option}", "outs": [{metrics.replace(".json", "/"): {}}],
-            "metrics": [{metrics: {"cache": False}}]}  # fmt: skip
-
-
 def _benchmark_pipeline(root):
-    """A dvc.yaml of two screening stages and two online runs, as the project's benchmark stages are declared."""
+    """A dvc.yaml of two screening stages and two online runs, declared as the project's benchmark groups are."""
+    Repo.init(str(root), no_scm=True)
     stages = {
-        "benchmark_orca": _benchmark_stage("07_dataset_benchmark.ipynb", "-p benchmark_dataset orca",
-                                           "data/metrics/benchmark/orca.json"),
-        "benchmark_orca_mixed": _benchmark_stage("07_dataset_benchmark.ipynb", "-p benchmark_dataset orca-mixed",
-                                                 "data/metrics/benchmark/orca_mixed.json"),
-        **{f"benchmark_online_orca_mixed_{methods.slug(run)}": _benchmark_stage(
-            "08_benchmark_online.ipynb", f'-p benchmark_dataset orca-mixed -y "runs: [{run}]"',
-            f"data/metrics/benchmark_online/orca_mixed/{methods.slug(run)}.json") for run in ("OTOFRL", "ODT")},
-    }  # fmt: skip
+        "benchmark": {
+            "foreach": {"orca": "orca", "orca-mixed": "orca_mixed"},
+            "do": {
+                "cmd": "papermill notebooks/07_dataset_benchmark.ipynb out.ipynb -p benchmark_dataset ${key}",
+                "outs": [{"data/checkpoints/benchmark/${item}": {}}],
+                "metrics": [{"data/metrics/benchmark/${item}.json": {"cache": False}}],
+            },
+        },
+        "benchmark_online": {
+            "foreach": {
+                f"orca-mixed-{methods.slug(run)}": {"run": run, "slug": methods.slug(run)} for run in ("OTOFRL", "ODT")
+            },
+            "do": {
+                "cmd": "papermill notebooks/08_benchmark_online.ipynb out.ipynb -p benchmark_dataset orca-mixed "
+                '-y "runs: [${item.run}]"',
+                "outs": [{"data/checkpoints/benchmark_online/orca_mixed/${item.slug}": {}}],
+                "metrics": [{"data/metrics/benchmark_online/orca_mixed/${item.slug}.json": {"cache": False}}],
+            },
+        },
+    }
     (root / "dvc.yaml").write_text(json.dumps({"stages": stages}))  # JSON is YAML
     metrics = root / "data" / "metrics"
     (metrics / "benchmark_online" / "orca_mixed").mkdir(parents=True)
     (metrics / "benchmark").mkdir()
-    (metrics / "bench_train.json").write_text(json.dumps({
-        "precision": "bf16", "batch_size": 256, "torch_threads": 2, "online_iteration_speedup": 1.0,
-        "speedups": {"dt_bf16": 1.0, "rtgp_bf16": 1.0, "rtgp_last_step_bf16": 1.0}}))  # fmt: skip
+    (metrics / "bench_train.json").write_text(
+        json.dumps(
+            {
+                "precision": "bf16",
+                "batch_size": 256,
+                "torch_threads": 2,
+                "online_iteration_speedup": 1.0,
+                "speedups": {"dt_bf16": 1.0, "rtgp_bf16": 1.0, "rtgp_last_step_bf16": 1.0},
+            }
+        )
+    )
     return metrics
 
 
 def test_a_benchmark_stage_counts_each_run_once_and_says_when_it_has_not_run(tmp_path):
     metrics = _benchmark_pipeline(tmp_path)
-    assert pipeline.training_seconds("benchmark_orca_mixed", tmp_path) == pipeline.NOT_RUN
-    rows = {"DT": {"run": "dt_flat", "seconds": 30.0}, "DT+RTGP": {"run": "dt_flat", "seconds": 30.0},
-            "IQL": {"run": "iql", "seconds": 5.0}}  # fmt: skip
+    assert pipeline.training_seconds("benchmark@orca-mixed", tmp_path) == pipeline.NOT_RUN
+    rows = {
+        "DT": {"run": "dt_flat", "seconds": 30.0},
+        "DT+RTGP": {"run": "dt_flat", "seconds": 30.0},
+        "IQL": {"run": "iql", "seconds": 5.0},
+    }
     record = metrics / "benchmark" / "orca_mixed.json"
     record.write_text(json.dumps({"methods": {name: {"training": t} for name, t in rows.items()}}))
-    assert pipeline.training_seconds("benchmark_orca_mixed", tmp_path) == 35.0
+    assert pipeline.training_seconds("benchmark@orca-mixed", tmp_path) == 35.0
     rows["IQL"]["seconds"] = None
     record.write_text(json.dumps({"methods": {name: {"training": t} for name, t in rows.items()}}))
-    assert pipeline.training_seconds("benchmark_orca_mixed", tmp_path) is None
+    assert pipeline.training_seconds("benchmark@orca-mixed", tmp_path) is None
     # An online run's record: its time, and ODT's with its pre-training.
-    (metrics / "benchmark_online" / "orca_mixed" / "odt.json").write_text(json.dumps(
-        {"result": {"training": {"seconds": 100.0, "pretrain_seconds": 20.0}}}))  # fmt: skip
-    assert pipeline.training_seconds("benchmark_online_orca_mixed_odt", tmp_path) == 120.0
-    assert pipeline.training_seconds("benchmark_online_orca_mixed_otofrl", tmp_path) == pipeline.NOT_RUN
+    (metrics / "benchmark_online" / "orca_mixed" / "odt.json").write_text(
+        json.dumps({"result": {"training": {"seconds": 100.0, "pretrain_seconds": 20.0}}})
+    )
+    assert pipeline.training_seconds("benchmark_online@orca-mixed-odt", tmp_path) == 120.0
+    assert pipeline.training_seconds("benchmark_online@orca-mixed-otofrl", tmp_path) == pipeline.NOT_RUN
 
 
 def test_the_stages_of_a_benchmark_notebook_share_one_row_that_counts_those_run(tmp_path):
     metrics = _benchmark_pipeline(tmp_path)
-    (metrics / "benchmark" / "orca.json").write_text(json.dumps(
-        {"methods": {"IQL": {"training": {"run": "iql", "seconds": 3600.0}}}}))  # fmt: skip
-    (metrics / "benchmark_online" / "orca_mixed" / "odt.json").write_text(json.dumps(
-        {"result": {"training": {"seconds": 7200.0}}}))  # fmt: skip
+    (metrics / "benchmark" / "orca.json").write_text(
+        json.dumps({"methods": {"IQL": {"training": {"run": "iql", "seconds": 3600.0}}}})
+    )
+    (metrics / "benchmark_online" / "orca_mixed" / "odt.json").write_text(
+        json.dumps({"result": {"training": {"seconds": 7200.0}}})
+    )
     lines = pipeline.markdown(tmp_path).splitlines()
-    assert lines[2] == ("| `benchmark_<dataset>` ×2 | 07_dataset_benchmark.ipynb (`orca`, `orca-mixed`) | "
-                        "benchmark/<dataset>/, <dataset>.json | 1.00 (1 of 2 run) | 1.00 |")  # fmt: skip
-    assert lines[3] == ("| `benchmark_online_<dataset>_<run>` ×2 | 08_benchmark_online.ipynb (`orca-mixed`; OTOFRL, "
-                        "ODT) | <dataset>/<run>/, <run>.json | 2.00 (1 of 2 run) | 2.00 |")  # fmt: skip
+    assert lines[2] == (
+        "| `benchmark@<dataset>` ×2 | 07_dataset_benchmark.ipynb (`orca`, `orca-mixed`) | "
+        "benchmark/<dataset>/, <dataset>.json | 1.00 (1 of 2 run) | 1.00 |"
+    )
+    assert lines[3] == (
+        "| `benchmark_online@<dataset>-<run>` ×2 | 08_benchmark_online.ipynb (`orca-mixed`; OTOFRL, "
+        "ODT) | <dataset>/<run>/, <run>.json | 2.00 (1 of 2 run) | 2.00 |"
+    )
     assert lines[4] == "| **all stages run** | | | **3.0** | **3.0** |"
 
 
@@ -252,8 +311,13 @@ def test_the_benchmark_table_is_the_records_of_the_stages_that_ran():
 
     params = load_params(ROOT / "params.yaml")
     cfg = results_config(params["results"])
-    summary = benchmark_table.summary(ROOT, benchmark_datasets.names(params), confidence=cfg.confidence,
-                                      resamples=cfg.bootstrap_resamples, seed=cfg.bootstrap_seed)  # fmt: skip
+    summary = benchmark_table.summary(
+        ROOT,
+        benchmark_datasets.names(params),
+        confidence=cfg.confidence,
+        resamples=cfg.bootstrap_resamples,
+        seed=cfg.bootstrap_seed,
+    )
     assert json.loads((ROOT / "data" / "metrics" / "benchmark.json").read_text()) == json.loads(json.dumps(summary))
     assert (ROOT / "figures" / "benchmark.md").read_text() == benchmark_table.markdown(summary)
 
@@ -268,8 +332,10 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({"dataset": dataset, "card": card, "methods": methods}))
 
-    assert benchmark_table.markdown(benchmark_table.summary(tmp_path, ["orca"], confidence=0.95, resamples=10, seed=0)) \
+    assert (
+        benchmark_table.markdown(benchmark_table.summary(tmp_path, ["orca"], confidence=0.95, resamples=10, seed=0))
         == "No benchmark stage has run yet (`orca`).\n"
+    )
     record("orca-mixed", [("IQL", [SUCCESS, SUCCESS, COLLISION, SUCCESS], 1.1), ("DT", [COLLISION] * 4, 0.7)])
     table = benchmark_table.summary(tmp_path, ["orca", "orca-mixed"], confidence=0.95, resamples=10, seed=0)
     assert table["not_run"] == ["orca"] and list(table["datasets"]) == ["orca-mixed"]
@@ -287,7 +353,7 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
         path.write_text(json.dumps({"dataset": dataset, "run": recorded_as or run, "result": result}))
 
     online("orca-mixed", "ODT", [COLLISION, SUCCESS, SUCCESS, SUCCESS])  # recorded before OTOFRL: rows keep Table
-    online("orca-mixed", "OTOFRL", [SUCCESS] * 4)                        # II's order whatever ran first
+    online("orca-mixed", "OTOFRL", [SUCCESS] * 4)  # II's order whatever ran first
     table = benchmark_table.summary(tmp_path, ["orca-mixed"], confidence=0.95, resamples=10, seed=0)
     assert list(table["datasets"]["orca-mixed"]["online"]) == ["OTOFRL", "ODT"]
     text = benchmark_table.markdown(table).splitlines()
@@ -303,7 +369,8 @@ def test_the_benchmark_table_gives_each_cell_and_names_the_datasets_not_run(tmp_
         benchmark_table.online_curves(tmp_path, ["orca-mixed"])
     record("orca", [("IQL", [SUCCESS] * 4, 1.0)])
     (tmp_path / "data" / "metrics" / "benchmark" / "orca.json").write_text(
-        (tmp_path / "data" / "metrics" / "benchmark" / "orca_mixed.json").read_text())
+        (tmp_path / "data" / "metrics" / "benchmark" / "orca_mixed.json").read_text()
+    )
     with pytest.raises(ValueError, match="holds the benchmark of 'orca-mixed', expected 'orca'"):
         benchmark_table.summary(tmp_path, ["orca"], confidence=0.95, resamples=10, seed=0)
 
@@ -319,13 +386,18 @@ def test_the_readme_status_quotes_the_tracked_records():
 
     status = " ".join(_status((ROOT / "README.md").read_text()).split())
     metrics = ROOT / "data" / "metrics"
-    success = {name: 100 * json.loads((metrics / f"{name}.json").read_text())["summary"]["success_rate"]
-               for name in ("otofrl", "cql")}  # fmt: skip
+    success = {
+        name: 100 * json.loads((metrics / f"{name}.json").read_text())["summary"]["success_rate"]
+        for name in ("otofrl", "cql")
+    }
     gain = json.loads((metrics / "avoidance_gain.json").read_text())
     orca = {g: 100 * gain["orca_success_by_gain"][g] for g in ("1.0", "0.9")}
-    quoted = [f"OTOFRL succeeds {success['otofrl']:.1f} %", f"CQL {success['cql']:.1f} %",
-              f"from {orca['1.0']:.0f} % to {orca['0.9']:.0f} %",
-              f"acts with a gain of {gain['measured_on_test']['DT']['gain']:.2f}"]  # fmt: skip
+    quoted = [
+        f"OTOFRL succeeds {success['otofrl']:.1f} %",
+        f"CQL {success['cql']:.1f} %",
+        f"from {orca['1.0']:.0f} % to {orca['0.9']:.0f} %",
+        f"acts with a gain of {gain['measured_on_test']['DT']['gain']:.2f}",
+    ]
     datasets = json.loads((metrics / "benchmark.json").read_text())["datasets"]
 
     def benchmark_success(name: str, row: str) -> float:  # "behaviour": the dataset's own success
@@ -336,26 +408,44 @@ def test_the_readme_status_quotes_the_tracked_records():
         return 100 * (record["online"][run] if run != row else record["methods"][row])["success"][0]
 
     # (phrase as the README words it, the (dataset, row) successes it quotes in order)
-    phrases = [("`sarl-expert` (SARL with ε = 0.1, its success {:.1f} %)", [("sarl-expert", "behaviour")]),
-               ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT (set)")]),
-               ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT+RTGP (set)")]),
-               ("the paper's DT+RTGP reaches {:.1f} % and set-encoder cloning {:.1f} %",
-                [("sarl-expert", "DT+RTGP"), ("sarl-expert", "BC (set)")]),
-               ("`orca-mixed` (ORCA at five safety spaces, its success {:.1f} %)", [("orca-mixed", "behaviour")]),
-               ("`orca-noisy` (our best reading of the paper's, its success {:.1f} %)",
-                [("orca-noisy", "behaviour")]),
-               ("and `orca` (the paper's, {:.1f} %)", [("orca", "behaviour")]),
-               ("best rows reach {:.1f} %, {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} %, {:.1f} % and {:.1f} %",
-                [("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"), ("orca", "DT+RTGP (set)"),
-                 ("orca-mixed", "DT+RTGP"), ("orca-noisy", "DT+RTGP"), ("orca", "DT+RTGP")]),
-               ("take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} % (OTOFRL), {:.1f} % (uniform sampling) or "
-                "{:.1f} % (single timescale), its DT from {:.1f} % to {:.1f} % (fixed RTG) and `orca-mixed`'s from {:.1f} % "
-                "to {:.1f} % (OTOFRL)",
-                [("sarl-expert", "DT+RTGP"), ("sarl-expert", "OTOFRL (online)"),
-                 ("sarl-expert", "OTOFRL (uniform sampling) (online)"),
-                 ("sarl-expert", "OTOFRL (single timescale) (online)"), ("sarl-expert", "DT"),
-                 ("sarl-expert", "OTOFRL (fixed RTG) (online)"), ("orca-mixed", "DT+RTGP"),
-                 ("orca-mixed", "OTOFRL (online)")])]  # fmt: skip
+    phrases = [
+        ("`sarl-expert` (SARL with ε = 0.1, its success {:.1f} %)", [("sarl-expert", "behaviour")]),
+        ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT (set)")]),
+        ("set encoder is best at {:.1f} %, with or without the RTGP", [("sarl-expert", "DT+RTGP (set)")]),
+        (
+            "the paper's DT+RTGP reaches {:.1f} % and set-encoder cloning {:.1f} %",
+            [("sarl-expert", "DT+RTGP"), ("sarl-expert", "BC (set)")],
+        ),
+        ("`orca-mixed` (ORCA at five safety spaces, its success {:.1f} %)", [("orca-mixed", "behaviour")]),
+        ("`orca-noisy` (our best reading of the paper's, its success {:.1f} %)", [("orca-noisy", "behaviour")]),
+        ("and `orca` (the paper's, {:.1f} %)", [("orca", "behaviour")]),
+        (
+            "best rows reach {:.1f} %, {:.1f} % and {:.1f} % and the paper's DT+RTGP {:.1f} %, {:.1f} % and {:.1f} %",
+            [
+                ("orca-mixed", "BC (set)"),
+                ("orca-noisy", "DT+RTGP (set)"),
+                ("orca", "DT+RTGP (set)"),
+                ("orca-mixed", "DT+RTGP"),
+                ("orca-noisy", "DT+RTGP"),
+                ("orca", "DT+RTGP"),
+            ],
+        ),
+        (
+            "take `sarl-expert`'s DT+RTGP from {:.1f} % to {:.1f} % (OTOFRL), {:.1f} % (uniform sampling) or "
+            "{:.1f} % (single timescale), its DT from {:.1f} % to {:.1f} % (fixed RTG) and `orca-mixed`'s from "
+            "{:.1f} % to {:.1f} % (OTOFRL)",
+            [
+                ("sarl-expert", "DT+RTGP"),
+                ("sarl-expert", "OTOFRL (online)"),
+                ("sarl-expert", "OTOFRL (uniform sampling) (online)"),
+                ("sarl-expert", "OTOFRL (single timescale) (online)"),
+                ("sarl-expert", "DT"),
+                ("sarl-expert", "OTOFRL (fixed RTG) (online)"),
+                ("orca-mixed", "DT+RTGP"),
+                ("orca-mixed", "OTOFRL (online)"),
+            ],
+        ),
+    ]
     quoted += [phrase.format(*(benchmark_success(name, row) for name, row in cells)) for phrase, cells in phrases]
 
     def odt_from_to(dataset: str) -> str:  # ODT's validation success before its online phase, then its test success
@@ -364,13 +454,21 @@ def test_the_readme_status_quotes_the_tracked_records():
         return f"from {100 * start:.0f} % to {100 * end:.1f} %"
 
     quoted.append(f"ODT {odt_from_to('sarl-expert')} and {odt_from_to('orca-mixed')} (validation, then test")
-    for name, row in [("sarl-expert", "DT (set)"), ("orca-mixed", "BC (set)"), ("orca-noisy", "DT+RTGP (set)"),
-                      ("orca", "DT+RTGP (set)")]:
+    for name, row in [
+        ("sarl-expert", "DT (set)"),
+        ("orca-mixed", "BC (set)"),
+        ("orca-noisy", "DT+RTGP (set)"),
+        ("orca", "DT+RTGP (set)"),
+    ]:
         best = max(benchmark_success(name, other) for other in datasets[name]["methods"])
         assert benchmark_success(name, row) == best, f"the README's status calls {row!r} the best row on {name!r}"
-    for name, start, run in [("sarl-expert", "DT+RTGP", "OTOFRL"), ("sarl-expert", "DT+RTGP", "OTOFRL (uniform sampling)"),
-                             ("sarl-expert", "DT+RTGP", "OTOFRL (single timescale)"),
-                             ("sarl-expert", "DT", "OTOFRL (fixed RTG)"), ("orca-mixed", "DT+RTGP", "OTOFRL")]:
+    for name, start, run in [
+        ("sarl-expert", "DT+RTGP", "OTOFRL"),
+        ("sarl-expert", "DT+RTGP", "OTOFRL (uniform sampling)"),
+        ("sarl-expert", "DT+RTGP", "OTOFRL (single timescale)"),
+        ("sarl-expert", "DT", "OTOFRL (fixed RTG)"),
+        ("orca-mixed", "DT+RTGP", "OTOFRL"),
+    ]:
         online = benchmark_success(name, f"{run} (online)")
         assert online <= benchmark_success(name, start), f"the README's status says {run!r} adds nothing on {name!r}"
     for text in quoted:

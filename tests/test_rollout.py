@@ -24,7 +24,9 @@ def assert_same_episodes(got, want):
 
 def test_recorded_actions_rebuild_the_episodes_bit_for_bit():
     seeds = scenarios.scenario_seed("train", np.arange(24))
-    played = rollout(OrcaPolicy.from_sim(SIM, safety_space=0.02), seeds, SIM, batch_size=10, progress=False)  # slots refilled
+    played = rollout(
+        OrcaPolicy.from_sim(SIM, safety_space=0.02), seeds, SIM, batch_size=10, progress=False
+    )  # slots refilled
     assert len({len(ep["actions"]) for ep in played}) > 1  # episodes of different lengths
     # Another grouping and other array lengths: nothing may depend on the batch an episode ran in.
     rebuilt = replay_actions(seeds, [ep["actions"] for ep in played], SIM, chunk=7)

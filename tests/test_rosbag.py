@@ -23,9 +23,7 @@ VELOCITIES = np.array([[1.0, 0.5], [-0.8, 0.2]])  # [2, 2] m/s, two walkers
 def _walkers(ids: list[str], frames: int = 4) -> list[PeopleFrame]:
     """Two walkers at constant velocity, far apart so nearest-neighbour matching is unambiguous."""
     start = np.array([[0.0, 0.0], [5.0, 3.0]])
-    return [
-        PeopleFrame(time=12.3 + k * DT, ids=list(ids), position=start + VELOCITIES * k * DT) for k in range(frames)
-    ]
+    return [PeopleFrame(time=12.3 + k * DT, ids=list(ids), position=start + VELOCITIES * k * DT) for k in range(frames)]
 
 
 def _odometry() -> Odometry:

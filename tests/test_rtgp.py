@@ -48,8 +48,9 @@ def test_last_only_is_the_full_windows_last_step_with_its_gradients():
     last = model(states, prev_actions, prev_rewards, timesteps, mask, last_only=True)  # [B, 1]
     assert last.shape == (5, 1)
     torch.testing.assert_close(last[:, 0], full, rtol=1e-5, atol=1e-6)
-    torch.testing.assert_close(model.predict(states, prev_actions, prev_rewards, timesteps, mask), full,
-                               rtol=1e-5, atol=1e-6)  # fmt: skip
+    torch.testing.assert_close(
+        model.predict(states, prev_actions, prev_rewards, timesteps, mask), full, rtol=1e-5, atol=1e-6
+    )
     grads = []
     for use_last in (False, True):
         model.zero_grad()

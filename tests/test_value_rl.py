@@ -48,10 +48,17 @@ def test_propagate_equals_the_joint_state_of_humans_moving_on_at_constant_veloci
     angle = observe.frame_angle(state.robot_position, state.robot_goal)
     for m, a in enumerate(actions):
         velocity = observe.to_world(np.broadcast_to(a, (len(obs), 2)), angle)
-        expected = observe.joint_state(state.robot_position + velocity * SIM.time_step, velocity, state.robot_goal,
-                                       state.robot_heading, SIM.robot_radius, SIM.robot_v_pref,
-                                       state.human_position + state.human_velocity * SIM.time_step,
-                                       state.human_velocity, SIM.human_radius)  # fmt: skip
+        expected = observe.joint_state(
+            state.robot_position + velocity * SIM.time_step,
+            velocity,
+            state.robot_goal,
+            state.robot_heading,
+            SIM.robot_radius,
+            SIM.robot_v_pref,
+            state.human_position + state.human_velocity * SIM.time_step,
+            state.human_velocity,
+            SIM.human_radius,
+        )
         np.testing.assert_allclose(nxt[:, m], expected, atol=2e-5)
 
 
@@ -136,8 +143,18 @@ def test_discounted_values_epsilon_and_replay_memory():
     np.testing.assert_array_equal(memory.next_states[2], obs[3])
 
 
-TINY = value_rl_config(il_episodes=4, il_epochs=3, rl_episodes=4, n_envs=2, train_batches=2, batch_size=16,
-                       target_update_interval=2, eval_every=2, eval_episodes=2, device="cpu")  # fmt: skip
+TINY = value_rl_config(
+    il_episodes=4,
+    il_epochs=3,
+    rl_episodes=4,
+    n_envs=2,
+    train_batches=2,
+    batch_size=16,
+    target_update_interval=2,
+    eval_every=2,
+    eval_episodes=2,
+    device="cpu",
+)
 
 
 @pytest.mark.parametrize("method", ["SARL", "LSTM-RL"])
@@ -159,8 +176,16 @@ def test_a_short_run_improves_the_validation_return(method):
     # One human; CrowdNav's 50 imitation epochs (after 10, LSTM-RL's values were still too flat
     # to tell the actions apart, and the robot stood still).
     sim = sim_config(n_humans=1)
-    cfg = value_rl_config(il_episodes=16, il_epochs=50, rl_episodes=8, n_envs=4, train_batches=4, batch_size=32,
-                          eval_every=8, device="cpu")  # fmt: skip
+    cfg = value_rl_config(
+        il_episodes=16,
+        il_epochs=50,
+        rl_episodes=8,
+        n_envs=4,
+        train_batches=4,
+        batch_size=32,
+        eval_every=8,
+        device="cpu",
+    )
     val = eval_config(split="val", n_episodes=16, batch_size=16)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)  # train_value_rl initialises from the same seed
@@ -185,14 +210,26 @@ def test_the_memory_rebuilds_its_rows_from_the_episodes_it_holds(tmp_path):
 
 @pytest.mark.parametrize("stop_after", [0, 3])
 def test_an_interrupted_run_resumes_to_the_same_weights_and_history(tmp_path, stop_after):
-    cfg = value_rl_config(il_episodes=4, il_epochs=2, rl_episodes=8, n_envs=2, train_batches=2, batch_size=16,
-                          capacity=150, target_update_interval=2, eval_every=4, eval_episodes=2, checkpoint_every=2,
-                          device="cpu")  # fmt: skip
+    cfg = value_rl_config(
+        il_episodes=4,
+        il_epochs=2,
+        rl_episodes=8,
+        n_envs=2,
+        train_batches=2,
+        batch_size=16,
+        capacity=150,
+        target_update_interval=2,
+        eval_every=4,
+        eval_episodes=2,
+        checkpoint_every=2,
+        device="cpu",
+    )
     val = eval_config(split="val", n_episodes=2, batch_size=2)
     whole = value_rl.train_value_rl("SARL", SIM, cfg, validation=val, progress=False)
     path = tmp_path / "sarl.pt"
-    part = value_rl.train_value_rl("SARL", SIM, cfg, validation=val, checkpoint=path, stop_after=stop_after,
-                                   progress=False)  # fmt: skip
+    part = value_rl.train_value_rl(
+        "SARL", SIM, cfg, validation=val, checkpoint=path, stop_after=stop_after, progress=False
+    )
     assert part.history["episodes"][-1:] == ([] if stop_after == 0 else [4])  # whole rounds: 2 and 4
     resumed = value_rl.train_value_rl("SARL", SIM, cfg, validation=val, checkpoint=path, progress=False)
     assert resumed.history == whole.history and resumed.transitions == whole.transitions

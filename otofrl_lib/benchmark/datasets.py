@@ -26,10 +26,19 @@ from pathlib import Path
 import numpy as np
 
 from otofrl_lib import methods
-from otofrl_lib.config import (ConfigError, DatasetVariantConfig, SimConfig, dataset_config, dataset_variants,
-                               load_params, sim_config, value_rl_config, write_json_atomic)  # fmt: skip
+from otofrl_lib.config import (
+    ConfigError,
+    DatasetVariantConfig,
+    SimConfig,
+    dataset_config,
+    dataset_variants,
+    load_params,
+    sim_config,
+    value_rl_config,
+)
 from otofrl_lib.data import dataset as paper_dataset
 from otofrl_lib.data import minari_store, stats
+from otofrl_lib.io import read_json, write_json_atomic
 from otofrl_lib.paths import minari_root
 from otofrl_lib.policies import OrcaPolicy, Policy
 from otofrl_lib.policies.noisy import GaussianNoise
@@ -46,8 +55,13 @@ def names(params: dict) -> list[str]:
     return [PAPER, *dataset_variants(params.get("datasets"))]
 
 
-def behaviour(variant: DatasetVariantConfig, sim: SimConfig, safety_space: float, rng: np.random.Generator,
-              sarl: Policy | None = None) -> Policy:  # fmt: skip
+def behaviour(
+    variant: DatasetVariantConfig,
+    sim: SimConfig,
+    safety_space: float,
+    rng: np.random.Generator,
+    sarl: Policy | None = None,
+) -> Policy:
     """The policy that collects one share: ORCA at ``safety_space``, or ``sarl`` (the trained SARL policy,
     ``methods.load_policy("SARL")``) acting epsilon-greedily; with the variant's action noise on top."""
     if variant.behaviour == "sarl":
@@ -69,8 +83,9 @@ def share_sizes(variant: DatasetVariantConfig) -> list[tuple[float, int]]:
     return [(space, base + (i < extra)) for i, space in enumerate(spaces)]
 
 
-def collect_transitions(policy: Policy, first_scenario: int, transitions: int, sim: SimConfig, batch_size: int,
-                        progress: bool = True) -> list[dict]:  # fmt: skip
+def collect_transitions(
+    policy: Policy, first_scenario: int, transitions: int, sim: SimConfig, batch_size: int, progress: bool = True
+) -> list[dict]:
     """Whole episodes of ``policy`` on training scenarios ``first_scenario``, ``first_scenario + 1``, ... until
     they hold at least ``transitions`` steps; played ``batch_size`` scenarios at a time (the episodes of a
     batch past the target are dropped)."""
@@ -87,18 +102,26 @@ def collect_transitions(policy: Policy, first_scenario: int, transitions: int, s
     return episodes
 
 
-def collect(variant: DatasetVariantConfig, sim: SimConfig, *, sarl: Policy | None = None,
-            progress: bool = True) -> tuple[list[dict], list[dict]]:  # fmt: skip
+def collect(
+    variant: DatasetVariantConfig, sim: SimConfig, *, sarl: Policy | None = None, progress: bool = True
+) -> tuple[list[dict], list[dict]]:
     """Every episode of the dataset, share after share, and each share's card entry (behaviour, episodes)."""
     rng = np.random.default_rng(variant.seed)
     episodes: list[dict] = []
     shares = []
     for safety_space, size in share_sizes(variant):
         policy = behaviour(variant, sim, safety_space, rng, sarl)
-        part = collect_transitions(policy, variant.first_scenario + len(episodes), size, sim, variant.batch_size,
-                                   progress)  # fmt: skip
-        shares.append({"behaviour": policy.name, "safety_space": safety_space if variant.behaviour == "orca" else None,
-                       "first_episode": len(episodes), "episodes": len(part)})  # fmt: skip
+        part = collect_transitions(
+            policy, variant.first_scenario + len(episodes), size, sim, variant.batch_size, progress
+        )
+        shares.append(
+            {
+                "behaviour": policy.name,
+                "safety_space": safety_space if variant.behaviour == "orca" else None,
+                "first_episode": len(episodes),
+                "episodes": len(part),
+            }
+        )
         episodes += part
     return episodes, shares
 
@@ -116,8 +139,9 @@ def card(config, episodes: list[dict], shares: list[dict], sim: SimConfig) -> di
 def write(episodes: list[dict], variant: DatasetVariantConfig, shares: list[dict], sim: SimConfig, root: Path) -> Path:
     """Store the episodes as the local Minari dataset ``variant.dataset_id`` under ``root`` (atomic)."""
     env = CircleCrossingEnv(sim)
-    behaviours = "; ".join(f"{s['behaviour']}: episodes {s['first_episode']}-{s['first_episode'] + s['episodes'] - 1}"
-                           for s in shares)  # fmt: skip
+    behaviours = "; ".join(
+        f"{s['behaviour']}: episodes {s['first_episode']}-{s['first_episode'] + s['episodes'] - 1}" for s in shares
+    )
     return minari_store.write_dataset(
         episodes,
         dataset_id=variant.dataset_id,
@@ -136,13 +160,17 @@ def write(episodes: list[dict], variant: DatasetVariantConfig, shares: list[dict
 
 def card_markdown(card: dict) -> str:
     """The card's Table I metrics, one row per share and one for the whole dataset."""
-    lines = ["| Behaviour | Episodes | Transitions | Success % | Collision % | Timeout % | Time (s) | Reward |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    lines = [
+        "| Behaviour | Episodes | Transitions | Success % | Collision % | Timeout % | Time (s) | Reward |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     rows = [(s["behaviour"], s["table1"]) for s in card["shares"]]
     for label, t in rows + ([("whole dataset", card["table1"])] if len(rows) > 1 else []):
-        lines.append(f"| {label} | {t['episodes']:,} | {t['transitions']:,} | {100 * t['success_rate']:.1f} | "
-                     f"{100 * t['collision_rate']:.1f} | {100 * t['timeout_rate']:.1f} | {t['navigation_time']:.2f} | "
-                     f"{t['reward']:.4f} |")  # fmt: skip
+        lines.append(
+            f"| {label} | {t['episodes']:,} | {t['transitions']:,} | {100 * t['success_rate']:.1f} | "
+            f"{100 * t['collision_rate']:.1f} | {100 * t['timeout_rate']:.1f} | {t['navigation_time']:.2f} | "
+            f"{t['reward']:.4f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -186,12 +214,18 @@ def build(name: str, params: dict, root: Path, *, progress: bool = True) -> tupl
     if name == PAPER:
         ds = dataset_config(params.get("dataset"))
         episodes = load(name, params, root)
-        shares = [{"behaviour": f"ORCA (safety {ds.safety_space:g} m)", "safety_space": ds.safety_space,
-                   "first_episode": 0, "episodes": len(episodes)}]  # fmt: skip
+        shares = [
+            {
+                "behaviour": f"ORCA (safety {ds.safety_space:g} m)",
+                "safety_space": ds.safety_space,
+                "first_episode": 0,
+                "episodes": len(episodes),
+            }
+        ]
         return episodes, card(ds, episodes, shares, sim)
     variant = settings(name, params)
     path = card_path(variant, root)
-    stored = json.loads(path.read_text()) if path.is_file() else None
+    stored = read_json(path) if path.is_file() else None
     if stored is None or stored["settings"] != _settings_json(variant, sim):
         stored = {"card": store(name, params, root, progress=progress)}
     return load(name, params, root), stored["card"]
@@ -206,11 +240,15 @@ def load(name: str, params: dict, root: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(prog="python -m otofrl_lib.benchmark.datasets",
-                                     description="Collect and store one benchmark dataset with its card.")  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="python -m otofrl_lib.benchmark.datasets",
+        description="Collect and store one benchmark dataset with its card.",
+    )
     parser.add_argument("name", metavar="NAME", help="a key of params.yaml's datasets section")
     parser.add_argument("--params", type=Path, default=Path("params.yaml"), help="the parameters (params.yaml)")
-    parser.add_argument("--root", type=Path, default=Path("."), help="output root: the dataset goes to ROOT/data/minari")
+    parser.add_argument(
+        "--root", type=Path, default=Path("."), help="output root: the dataset goes to ROOT/data/minari"
+    )
     args = parser.parse_args(argv)
     try:
         params = load_params(args.params)

@@ -42,8 +42,9 @@ class Pretrained:
     transitions: int  # the whole dataset: U of the offline phase
 
 
-def pretrained(episodes: list[dict], sim: SimConfig, params: dict, bench: BenchmarkConfig,
-               screen_dir: Path) -> Pretrained:
+def pretrained(
+    episodes: list[dict], sim: SimConfig, params: dict, bench: BenchmarkConfig, screen_dir: Path
+) -> Pretrained:
     """The flat DT, its RTGP and fixed target from the finished screening run in ``screen_dir`` (refused, naming
     the keys, if it ran under other settings or did not finish), with the windows it trained on."""
     cfg = screen.dt_config(params, bench, "flat")
@@ -53,9 +54,17 @@ def pretrained(episodes: list[dict], sim: SimConfig, params: dict, bench: Benchm
     return Pretrained(dt, rtgp, target, windows, episodes[: len(windows.lengths)], cfg, int(padded["mask"].sum()))
 
 
-def finetune(start: Pretrained, sim: SimConfig, params: dict, dataset_dir: str | Path, test: EvalConfig,
-             reference: OrcaPolicy, *, runs: tuple[str, ...] = ONLINE_RUNS,
-             progress: bool = True) -> dict[str, dict]:  # fmt: skip
+def finetune(
+    start: Pretrained,
+    sim: SimConfig,
+    params: dict,
+    dataset_dir: str | Path,
+    test: EvalConfig,
+    reference: OrcaPolicy,
+    *,
+    runs: tuple[str, ...] = ONLINE_RUNS,
+    progress: bool = True,
+) -> dict[str, dict]:
     """Train (or resume, or find finished) each of ``runs`` from ``start``, each in its folder under ``dataset_dir``
     (``dataset_dir_of``), test it on ``test``: name -> its metrics (``Evaluation.to_json``), ``avoidance_gain`` and
     ``training`` record (seconds, transitions, validation curve)."""
@@ -70,19 +79,45 @@ def finetune(start: Pretrained, sim: SimConfig, params: dict, dataset_dir: str |
         extra, run_dir = {}, Path(dataset_dir) / slug(name)
         if name == "ODT":
             run, _, pretrain_seconds = odt_training.pretrain_and_finetune_odt(
-                start.windows, start.episodes, sim, start.config, on, eval_target=start.target_return,
-                pretrain_checkpoint=run_dir / "pretraining.resume.pt", checkpoint=run_dir / "online.resume.pt",
-                validation=validation, progress=progress)  # fmt: skip
+                start.windows,
+                start.episodes,
+                sim,
+                start.config,
+                on,
+                eval_target=start.target_return,
+                pretrain_checkpoint=run_dir / "pretraining.resume.pt",
+                checkpoint=run_dir / "online.resume.pt",
+                validation=validation,
+                progress=progress,
+            )
             extra = {"pretrain_seconds": pretrain_seconds}
         else:
             run = online_training.finetune_otofrl(
-                start.dt, start.rtgp, start.windows, sim, start.config, variants[name],
-                target_return=start.target_return, name=name, validation=validation,
-                checkpoint=run_dir / "online.resume.pt", progress=progress)  # fmt: skip
-        evaluation = evaluate.evaluate(run.learner.evaluator(), sim, test, keep_episodes=True, progress=progress,
-                                       transitions_consumed=start.transitions + run.online_transitions)  # fmt: skip
-        training = {"seconds": run.seconds, "online_transitions": run.online_transitions,
-                    "validation": run.history["validation"]} | extra  # fmt: skip
+                start.dt,
+                start.rtgp,
+                start.windows,
+                sim,
+                start.config,
+                variants[name],
+                target_return=start.target_return,
+                name=name,
+                validation=validation,
+                checkpoint=run_dir / "online.resume.pt",
+                progress=progress,
+            )
+        evaluation = evaluate.evaluate(
+            run.learner.evaluator(),
+            sim,
+            test,
+            keep_episodes=True,
+            progress=progress,
+            transitions_consumed=start.transitions + run.online_transitions,
+        )
+        training = {
+            "seconds": run.seconds,
+            "online_transitions": run.online_transitions,
+            "validation": run.history["validation"],
+        } | extra
         gain = diagnostics.avoidance_gain(evaluation.episodes, reference)
         records[name] = evaluation.to_json() | {"avoidance_gain": gain, "training": training}
     return records

@@ -10,14 +10,24 @@ with its avoidance gain against the paper's ORCA robot (``diagnostics.avoidance_
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 from otofrl_lib import diagnostics, evaluate
-from otofrl_lib.config import (BenchmarkConfig, EvalConfig, OfflineConfig, SimConfig, bc_config, cql_config,
-                               eval_config, iql_config, offline_config)  # fmt: skip
+from otofrl_lib.config import (
+    BenchmarkConfig,
+    EvalConfig,
+    OfflineConfig,
+    SimConfig,
+    bc_config,
+    cql_config,
+    eval_config,
+    iql_config,
+    offline_config,
+)
 from otofrl_lib.data import minari_store
+from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.methods import slug
 from otofrl_lib.models.bc import NAMES as BC_NAMES
 from otofrl_lib.policies import OrcaPolicy, Policy
@@ -45,8 +55,14 @@ def _record(run: str, seconds, history: dict, updates: int) -> dict:
 
 def dt_config(params: dict, bench: BenchmarkConfig, encoder: str) -> OfflineConfig:
     """The DT family's pre-training on a benchmark dataset: the ``offline`` section at the screening budget."""
-    return offline_config(params.get("offline"), updates=bench.updates, batch_size=bench.batch_size,
-                          implementation=bench.implementation, seed=bench.seed, state_encoder=encoder)  # fmt: skip
+    return offline_config(
+        params.get("offline"),
+        updates=bench.updates,
+        batch_size=bench.batch_size,
+        implementation=bench.implementation,
+        seed=bench.seed,
+        state_encoder=encoder,
+    )
 
 
 def dt_run_dir(run_dir: Path, encoder: str) -> Path:
@@ -61,12 +77,20 @@ def _dt_family(encoder: str) -> Callable[..., Trained]:
         cfg = dt_config(params, bench, encoder)
         padded = minari_store.pad_episodes(episodes)
         windows, _ = offline.split_holdout(padded, cfg)  # the RTGP's held-out episodes are not trained on
-        run = offline.pretrain(windows, sim, cfg, dt_run_dir(run_dir, encoder),
-                               validation=_validation(cfg.eval_episodes), progress=progress)  # fmt: skip
-        dt = DecisionTransformerPolicy(run.dt, max_steps=sim.max_steps, gamma=cfg.gamma,
-                                       target_return=run.target_return, name=f"DT{suffix}")  # fmt: skip
-        dt_rtgp = DecisionTransformerPolicy(run.dt, max_steps=sim.max_steps, gamma=cfg.gamma, rtg_predictor=run.rtgp,
-                                            name=f"DT+RTGP{suffix}")  # fmt: skip
+        run = offline.pretrain(
+            windows,
+            sim,
+            cfg,
+            dt_run_dir(run_dir, encoder),
+            validation=_validation(cfg.eval_episodes),
+            progress=progress,
+        )
+        dt = DecisionTransformerPolicy(
+            run.dt, max_steps=sim.max_steps, gamma=cfg.gamma, target_return=run.target_return, name=f"DT{suffix}"
+        )
+        dt_rtgp = DecisionTransformerPolicy(
+            run.dt, max_steps=sim.max_steps, gamma=cfg.gamma, rtg_predictor=run.rtgp, name=f"DT+RTGP{suffix}"
+        )
         record = _record(f"dt_{encoder}", run.seconds, run.history, run.update) | {"target_return": run.target_return}
         # U: the whole dataset, as for every offline method (notebook 02).
         return Trained({dt.name: dt, dt_rtgp.name: dt_rtgp}, int(padded["mask"].sum()), record)
@@ -77,22 +101,37 @@ def _dt_family(encoder: str) -> Callable[..., Trained]:
 def _cql(name: str, scaled: bool) -> Callable[..., Trained]:
     def train(episodes, sim, params, bench, run_dir, progress) -> Trained:
         scale = bench.cql_reward_scale if scaled else 1.0
-        cfg = cql_config(params.get("cql"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed,
-                         reward_scale=scale)  # fmt: skip
-        run = cql.train_cql(cql.transitions(episodes), sim, cfg, checkpoint=run_dir / f"{slug(name)}.pt",
-                            validation=_validation(cfg.eval_episodes), progress=progress)  # fmt: skip
-        return Trained({name: run.model.policy(name)}, run.transitions,
-                       _record(slug(name), run.seconds, run.history, cfg.updates))
+        cfg = cql_config(
+            params.get("cql"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed, reward_scale=scale
+        )
+        run = cql.train_cql(
+            flat_transitions(episodes),
+            sim,
+            cfg,
+            checkpoint=run_dir / f"{slug(name)}.pt",
+            validation=_validation(cfg.eval_episodes),
+            progress=progress,
+        )
+        return Trained(
+            {name: run.model.policy(name)}, run.transitions, _record(slug(name), run.seconds, run.history, cfg.updates)
+        )
 
     return train
 
 
 def _iql(episodes, sim, params, bench, run_dir, progress) -> Trained:
     cfg = iql_config(params.get("iql"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed)
-    run = iql.train_iql(cql.transitions(episodes), sim, cfg, checkpoint=run_dir / "iql.pt",
-                        validation=_validation(cfg.eval_episodes), progress=progress)  # fmt: skip
-    return Trained({"IQL": run.model.policy("IQL")}, run.transitions,
-                   _record("iql", run.seconds, run.history, cfg.updates))
+    run = iql.train_iql(
+        flat_transitions(episodes),
+        sim,
+        cfg,
+        checkpoint=run_dir / "iql.pt",
+        validation=_validation(cfg.eval_episodes),
+        progress=progress,
+    )
+    return Trained(
+        {"IQL": run.model.policy("IQL")}, run.transitions, _record("iql", run.seconds, run.history, cfg.updates)
+    )
 
 
 def _bc(encoder: str) -> Callable[..., Trained]:
@@ -100,10 +139,18 @@ def _bc(encoder: str) -> Callable[..., Trained]:
 
     def train(episodes, sim, params, bench, run_dir, progress) -> Trained:
         cfg = bc_config(params.get("bc"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed)
-        run = bc.train_bc(cql.transitions(episodes), sim, cfg, encoder, checkpoint=run_dir / f"{slug(name)}.pt",
-                          validation=_validation(cfg.eval_episodes), progress=progress)  # fmt: skip
-        return Trained({name: run.model.policy()}, run.transitions,
-                       _record(slug(name), run.seconds, run.history, cfg.updates))
+        run = bc.train_bc(
+            flat_transitions(episodes),
+            sim,
+            cfg,
+            encoder,
+            checkpoint=run_dir / f"{slug(name)}.pt",
+            validation=_validation(cfg.eval_episodes),
+            progress=progress,
+        )
+        return Trained(
+            {name: run.model.policy()}, run.transitions, _record(slug(name), run.seconds, run.history, cfg.updates)
+        )
 
     return train
 
@@ -122,9 +169,18 @@ RUNS: dict[tuple[str, ...], Callable[..., Trained]] = {
 METHODS = tuple(row for rows in RUNS for row in rows)
 
 
-def screen(episodes: list[dict], sim: SimConfig, params: dict, bench: BenchmarkConfig, run_dir: str | Path,
-           test: EvalConfig, reference: OrcaPolicy, *, methods: tuple[str, ...] = METHODS,
-           progress: bool = True) -> dict[str, dict]:  # fmt: skip
+def screen(
+    episodes: list[dict],
+    sim: SimConfig,
+    params: dict,
+    bench: BenchmarkConfig,
+    run_dir: str | Path,
+    test: EvalConfig,
+    reference: OrcaPolicy,
+    *,
+    methods: tuple[str, ...] = METHODS,
+    progress: bool = True,
+) -> dict[str, dict]:
     """Train (or resume, or find finished) the runs giving ``methods`` on ``episodes`` and test each row on
     ``test``: name -> its metrics (``Evaluation.to_json``), ``avoidance_gain`` and ``training`` record."""
     unknown = sorted(set(methods) - set(METHODS))
@@ -138,8 +194,14 @@ def screen(episodes: list[dict], sim: SimConfig, params: dict, bench: BenchmarkC
             continue
         trained = train(episodes, sim, params, bench, run_dir, progress)
         for row in wanted:
-            evaluation = evaluate.evaluate(trained.policies[row], sim, test, transitions_consumed=trained.transitions,
-                                           keep_episodes=True, progress=progress)  # fmt: skip
+            evaluation = evaluate.evaluate(
+                trained.policies[row],
+                sim,
+                test,
+                transitions_consumed=trained.transitions,
+                keep_episodes=True,
+                progress=progress,
+            )
             gain = diagnostics.avoidance_gain(evaluation.episodes, reference)
             results[row] = evaluation.to_json() | {"avoidance_gain": gain, "training": trained.record}
     return {row: results[row] for row in METHODS if row in results}
@@ -148,4 +210,3 @@ def screen(episodes: list[dict], sim: SimConfig, params: dict, bench: BenchmarkC
 def run_dir_of(root: Path, dataset: str) -> Path:
     """Where a dataset's screening runs checkpoint, under the output root."""
     return root / "data" / "checkpoints" / "benchmark" / slug(dataset)
-

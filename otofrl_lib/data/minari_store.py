@@ -233,7 +233,7 @@ def load_episodes(dataset_id: str, *, root: str | Path) -> list[dict]:
                            f"{_REBUILD_HINT}") from exc
     if stored != storage.total_episodes:
         raise DatasetError(f"{meta_path} says total_episodes = {storage.total_episodes} but {main_path} holds "
-                           f"{stored} episodes; {_REBUILD_HINT}")  # fmt: skip
+                           f"{stored} episodes; {_REBUILD_HINT}")
     try:  # everything below reads main_data.hdf5
         raw = list(storage.get_episodes(indices))
         metas = list(storage.get_episode_metadata(indices))
@@ -259,7 +259,7 @@ def _verify_checksums(dataset_dir: Path, sums_path: Path) -> None:
     if changed:
         files = ", ".join(str(dataset_dir / k) for k in changed)
         raise DatasetError(f"{files}: corrupt or changed since the dataset was written (SHA-256 differs from "
-                           f"{sums_path}); {_REBUILD_HINT}")  # fmt: skip
+                           f"{sums_path}); {_REBUILD_HINT}")
 
 
 def pad_episodes(episodes, *, max_len: int | None = None) -> dict[str, np.ndarray]:

@@ -20,7 +20,7 @@ def episode_metrics(episodes: list[dict], cfg: SimConfig, gamma: float = GAMMA) 
     """Per-episode arrays [E]: outcome, length, time, return, discounted return, discomfort, d_min, path."""
     n = len(episodes)
     out = {k: np.zeros(n) for k in ("length", "time", "return", "discounted_return", "discomfort_steps",
-                                    "min_distance", "path_length")}  # fmt: skip
+                                    "min_distance", "path_length")}
     out["event"] = np.zeros(n, dtype=np.int8)
     for e, ep in enumerate(episodes):
         rewards = np.asarray(ep["rewards"], dtype=np.float64)

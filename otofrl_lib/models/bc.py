@@ -1,7 +1,7 @@
 """The behaviour-cloning policy network: the flattened joint state -> the dataset's action.
 
 A Markov policy, as CQL's actor (``models.cql``): it reads the flattened joint state s_t
-[B, N * 13] of the CQL data (``train.cql.transitions``), standardised by the dataset's
+[B, N * 13] of the CQL data (``data.transitions.flat_transitions``), standardised by the dataset's
 statistics (``Standardize``), and ends in an MLP of ReLU layers and tanh x v_max. The state
 reaches that head in one of two ways (``config.STATE_ENCODERS``):
 
@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from otofrl_lib.config import STATE_ENCODERS
-from otofrl_lib.models.cql import mlp
+from otofrl_lib.models.layers import mlp
 from otofrl_lib.models.set_encoder import SetEncoder, pooled_statistics
 from otofrl_lib.models.standardize import Standardize
 from otofrl_lib.sim.observe import N_FEATURES
@@ -29,8 +29,9 @@ NAMES = {"flat": "BC (MLP)", "set": "BC (set)"}  # the method each encoder makes
 class BCNetwork(nn.Module):
     """pi(s) = tanh(head(encoder(standardise(s)))) * v_max: state [B, S] -> action [B, A], S = N * 13."""
 
-    def __init__(self, state_dim: int, act_dim: int, hidden: int, layers: int, human_hidden: int, encoder: str,
-                 v_max: float):  # fmt: skip
+    def __init__(
+        self, state_dim: int, act_dim: int, hidden: int, layers: int, human_hidden: int, encoder: str, v_max: float
+    ):
         super().__init__()
         if encoder not in STATE_ENCODERS:
             raise ValueError(f"encoder = {encoder!r}: expected one of {STATE_ENCODERS}")
@@ -39,11 +40,13 @@ class BCNetwork(nn.Module):
         self.encoder, self.n_humans, self.v_max = encoder, state_dim // N_FEATURES, v_max
         self.standardize = Standardize(state_dim)
         if encoder == "set":
-            self.encode = nn.Sequential(nn.Unflatten(-1, (self.n_humans, N_FEATURES)),  # [B, N, 13]
-                                        SetEncoder(N_FEATURES, hidden, human_hidden))  # fmt: skip
+            self.encode = nn.Sequential(
+                nn.Unflatten(-1, (self.n_humans, N_FEATURES)),  # [B, N, 13]
+                SetEncoder(N_FEATURES, hidden, human_hidden),
+            )
         else:
             self.encode = nn.Identity()
-        self.head = mlp(hidden if encoder == "set" else state_dim, hidden, layers, act_dim)
+        self.head = mlp([hidden if encoder == "set" else state_dim, *[hidden] * layers, act_dim])
 
     def set_state_statistics(self, mean, std) -> None:
         """Standardise states by ``mean`` and ``std`` ([S] each, ``feature_statistics`` of the data); the set

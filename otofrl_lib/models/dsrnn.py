@@ -86,8 +86,12 @@ class DSRNN(nn.Module):
 
         def head():
             gain = math.sqrt(2)
-            return nn.Sequential(_orthogonal(nn.Linear(cfg.node_output, cfg.head_hidden), gain), nn.Tanh(),
-                                 _orthogonal(nn.Linear(cfg.head_hidden, cfg.head_hidden), gain), nn.Tanh())
+            return nn.Sequential(
+                _orthogonal(nn.Linear(cfg.node_output, cfg.head_hidden), gain),
+                nn.Tanh(),
+                _orthogonal(nn.Linear(cfg.head_hidden, cfg.head_hidden), gain),
+                nn.Tanh(),
+            )
 
         self.actor, self.critic = head(), head()
         self.value_out = _orthogonal(nn.Linear(cfg.head_hidden, 1))
@@ -96,9 +100,11 @@ class DSRNN(nn.Module):
 
     def initial_hidden(self, batch: int, n_humans: int, device=None) -> dict[str, torch.Tensor]:
         c = self.cfg
-        return {"temporal": torch.zeros(batch, c.edge_hidden, device=device),
-                "spatial": torch.zeros(batch, n_humans, c.edge_hidden, device=device),
-                "node": torch.zeros(batch, c.node_hidden, device=device)}  # fmt: skip
+        return {
+            "temporal": torch.zeros(batch, c.edge_hidden, device=device),
+            "spatial": torch.zeros(batch, n_humans, c.edge_hidden, device=device),
+            "node": torch.zeros(batch, c.node_hidden, device=device),
+        }
 
     def forward(
         self,
@@ -131,8 +137,9 @@ class DSRNN(nn.Module):
                 h = h[0]
             return torch.cat(outs), h
 
-        h_t, h_t_last = run(self.temporal_gru, relu(self.temporal_embed(obs[:, :, 0, TEMPORAL_EDGE])),
-                            hidden["temporal"], 1)  # [T, B, 256]  # fmt: skip
+        h_t, h_t_last = run(
+            self.temporal_gru, relu(self.temporal_embed(obs[:, :, 0, TEMPORAL_EDGE])), hidden["temporal"], 1
+        )  # [T, B, 256]
         spatial_in = relu(self.spatial_embed(obs[..., SPATIAL_EDGE])).reshape(steps, b * n, -1)  # [T, B N, 64]
         h_s, h_s_last = run(self.spatial_gru, spatial_in, hidden["spatial"].reshape(b * n, -1), n)
         h_s = h_s.view(steps, b, n, -1)  # [T, B, N, 256]
@@ -140,8 +147,13 @@ class DSRNN(nn.Module):
         keys = self.attention_spatial(h_s)  # [T, B, N, 64]
         scores = (query * keys).sum(-1) * (n / math.sqrt(self.cfg.attention))  # [T, B, N]
         attended = (torch.softmax(scores, dim=2).unsqueeze(-1) * h_s).sum(2)  # [T, B, 256]
-        node_in = torch.cat((relu(self.node_embed(obs[:, :, 0, ROBOT_NODE])),
-                             relu(self.edges_embed(torch.cat((h_t, attended), dim=-1)))), dim=-1)  # fmt: skip
+        node_in = torch.cat(
+            (
+                relu(self.node_embed(obs[:, :, 0, ROBOT_NODE])),
+                relu(self.edges_embed(torch.cat((h_t, attended), dim=-1))),
+            ),
+            dim=-1,
+        )
         h_n, h_n_last = run(self.node_gru, node_in, hidden["node"], 1)  # [T, B, 128]
         features = self.node_out(h_n)  # [T, B, 256]
         mean = self.mean_out(self.actor(features))

@@ -51,8 +51,16 @@ class DTConfig:
     state_encoder: str = "flat"  # "flat": the paper's (65, 128) layer; "set": models.set_encoder
 
     def __post_init__(self) -> None:
-        for name in ("n_humans", "human_features", "act_dim", "hidden", "n_layers", "n_heads",
-                     "context", "max_timestep"):  # fmt: skip
+        for name in (
+            "n_humans",
+            "human_features",
+            "act_dim",
+            "hidden",
+            "n_layers",
+            "n_heads",
+            "context",
+            "max_timestep",
+        ):
             value = getattr(self, name)
             if type(value) is not int or value <= 0:
                 raise ValueError(f"DTConfig.{name} = {value!r}: expected an int > 0")

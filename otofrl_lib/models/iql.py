@@ -2,7 +2,7 @@
 
 All read the flattened joint state s_t (N x 13 features), as CQL's networks do, each standardising
 it by the dataset's statistics first (``Standardize``, the identity until they are set). The critics
-are CQL's ``TwinQ``. The actor is CORL's IQL ``GaussianPolicy`` (algorithms/offline/iql.py): a
+are ``models.critics.TwinQ``, as CQL's. The actor is CORL's IQL ``GaussianPolicy`` (algorithms/offline/iql.py): a
 Gaussian over the action, not squashed, whose mean is an MLP ending in tanh and whose log-std is one
 learned vector, independent of the state, initialised at 0 and clamped to CORL's [-20, 2] (the IQL
 authors' PyTorch port, which CORL's file cites, clamps to [-5, 2]). CORL scales the tanh mean by the
@@ -17,10 +17,8 @@ import torch
 from torch import nn
 from torch.distributions import Normal
 
-from otofrl_lib.models.cql import TwinQ, mlp
+from otofrl_lib.models.layers import mlp
 from otofrl_lib.models.standardize import Standardize
-
-__all__ = ["GaussianActor", "TwinQ", "ValueNet"]
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # CORL's IQL GaussianPolicy
 
@@ -31,7 +29,7 @@ class ValueNet(nn.Module):
     def __init__(self, state_dim: int, hidden: int, layers: int):
         super().__init__()
         self.standardize = Standardize(state_dim)
-        self.net = mlp(state_dim, hidden, layers, 1)
+        self.net = mlp([state_dim, *[hidden] * layers, 1])
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:  # [B, S] -> [B]
         return self.net(self.standardize(states)).squeeze(-1)
@@ -43,7 +41,7 @@ class GaussianActor(nn.Module):
     def __init__(self, state_dim: int, act_dim: int, hidden: int, layers: int, v_max: float):
         super().__init__()
         self.standardize = Standardize(state_dim)
-        self.net = mlp(state_dim, hidden, layers, act_dim)
+        self.net = mlp([state_dim, *[hidden] * layers, act_dim])
         self.log_std = nn.Parameter(torch.zeros(act_dim))  # [A], shared by every state
         self.v_max = v_max
 

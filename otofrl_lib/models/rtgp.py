@@ -134,8 +134,8 @@ class EncoderBlock(nn.Module):
 
     def _heads(self, x: Tensor) -> Tensor:
         """[T, L, H] -> [T, h, L, d_k]."""
-        t, l, _ = x.shape
-        return x.view(t, l, self.n_heads, self.d_k).transpose(1, 2)
+        t, length, _ = x.shape
+        return x.view(t, length, self.n_heads, self.d_k).transpose(1, 2)
 
     def forward(self, f: Tensor, allowed: Tensor | None = None, last_only: bool = False) -> Tensor:
         """Block output [T, L, H] for input f [T, L, H]; ``allowed`` [T, L, L] True = query may see key.
@@ -276,7 +276,9 @@ class RTGP(nn.Module):
         temporal_in = f + self.timestep_embedding(timesteps)[:, :, None]  # [B, K, N, H]
         temporal = self._temporal(self.temporal_1, temporal_in, allowed)  # [B, K, N, H]
         fused = self.fuse(torch.cat([spatial, temporal], dim=-1))  # [B, K, N, H]
-        f_st = self._temporal(self.temporal_2, self._spatial(self.spatial_2, fused), allowed, last_only)  # [B, K', N, H]
+        f_st = self._temporal(
+            self.temporal_2, self._spatial(self.spatial_2, fused), allowed, last_only
+        )  # [B, K', N, H]
 
         # Eq. (14): the flattened s_t, its human rows ordered by distance to the robot.
         states = states[:, -1:] if last_only else states  # [B, K', N, F], K' = 1 or K

@@ -13,17 +13,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-SELF_STATE = 6  # d_g, v_pref, theta, r, v_x, v_y lead every row of the joint state
-
-
-def mlp(sizes: list[int], last_relu: bool = False) -> nn.Sequential:
-    """Linear layers of the given sizes with ReLU between them (and after the last if asked)."""
-    layers = []
-    for i, (a, b) in enumerate(zip(sizes, sizes[1:])):
-        layers.append(nn.Linear(a, b))
-        if i < len(sizes) - 2 or last_relu:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
+from otofrl_lib.models.layers import mlp
+from otofrl_lib.sim.observe import SELF_STATE
 
 
 class SARLValue(nn.Module):

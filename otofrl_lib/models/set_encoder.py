@@ -19,7 +19,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from otofrl_lib.models.sarl import SELF_STATE, mlp
+from otofrl_lib.models.layers import mlp
+from otofrl_lib.sim.observe import SELF_STATE
 
 
 class SetEncoder(nn.Module):

@@ -32,8 +32,10 @@ class Standardize(nn.Module):
         mean = torch.as_tensor(mean, dtype=self.mean.dtype, device=self.mean.device)
         std = torch.as_tensor(std, dtype=self.std.dtype, device=self.std.device)
         if mean.shape != self.mean.shape or std.shape != self.std.shape:
-            raise ValueError(f"state statistics of shapes {tuple(mean.shape)} and {tuple(std.shape)}: "
-                             f"expected ({len(self.mean)},) each")  # fmt: skip
+            raise ValueError(
+                f"state statistics of shapes {tuple(mean.shape)} and {tuple(std.shape)}: "
+                f"expected ({len(self.mean)},) each"
+            )
         if not (bool(torch.isfinite(mean).all()) and bool((std > 0).all()) and bool(torch.isfinite(std).all())):
             raise ValueError("state statistics must be finite, with every std > 0")
         self.mean.copy_(mean)

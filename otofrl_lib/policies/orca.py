@@ -38,8 +38,14 @@ class OrcaPolicy(Policy):
     def from_sim(cls, sim: SimConfig, safety_space: float, **options) -> OrcaPolicy:
         """The ORCA robot with the simulator's ORCA parameters (``sim.orca_*``) and time step: how every
         stage builds it. ``options``: ``avoidance_gain``, ``name``."""
-        return cls(safety_space=safety_space, time_step=sim.time_step, neighbor_dist=sim.orca_neighbor_dist,
-                   max_neighbors=sim.orca_max_neighbors, time_horizon=sim.orca_time_horizon, **options)  # fmt: skip
+        return cls(
+            safety_space=safety_space,
+            time_step=sim.time_step,
+            neighbor_dist=sim.orca_neighbor_dist,
+            max_neighbors=sim.orca_max_neighbors,
+            time_horizon=sim.orca_time_horizon,
+            **options,
+        )
 
     def __post_init__(self):
         if self.safety_space < 0:
@@ -57,9 +63,18 @@ class OrcaPolicy(Policy):
         pref_x, pref_y = preferred_velocity(d_goal, np.zeros_like(d_goal))
         # The robot sits at the origin, so relative positions are the humans' own.
         new_x, new_y, _ = orca.solve(
-            px, py, vel_x - hvx, vel_y - hvy, (radius + margin) + (h_radius + margin), vel_x, vel_y, v_pref,
-            pref_x, pref_y, self.params,
-        )  # fmt: skip
+            px,
+            py,
+            vel_x - hvx,
+            vel_y - hvy,
+            (radius + margin) + (h_radius + margin),
+            vel_x,
+            vel_y,
+            v_pref,
+            pref_x,
+            pref_y,
+            self.params,
+        )
         if self.avoidance_gain != 1.0:
             new_x = pref_x + self.avoidance_gain * (new_x - pref_x)
             new_y = pref_y + self.avoidance_gain * (new_y - pref_y)

@@ -75,8 +75,9 @@ class DecisionTransformerPolicy(Policy):
         out = {}
         for key, x in arrays.items():
             w = x[rows, cols]
-            out[key] = torch.as_tensor(np.where(has_value.reshape(has_value.shape + (1,) * (w.ndim - 2)), w, 0),
-                                       device=self.device)  # fmt: skip
+            out[key] = torch.as_tensor(
+                np.where(has_value.reshape(has_value.shape + (1,) * (w.ndim - 2)), w, 0), device=self.device
+            )
         out["timesteps"] = torch.as_tensor(np.where(real, steps, 0), device=self.device)
         out["mask"] = torch.as_tensor(real, device=self.device)
         return out
@@ -91,8 +92,12 @@ class DecisionTransformerPolicy(Policy):
         if self.rtgp is not None:
             w = self._window({"states": self.states})
             prev = self._window({"actions": self.actions, "rewards": self.rewards}, lag=1)
-            self.rtg[rows, self.t] = self.rtgp.predict(w["states"], prev["actions"], prev["rewards"],
-                                                       w["timesteps"], w["mask"]).float().cpu().numpy()  # fmt: skip
+            self.rtg[rows, self.t] = (
+                self.rtgp.predict(w["states"], prev["actions"], prev["rewards"], w["timesteps"], w["mask"])
+                .float()
+                .cpu()
+                .numpy()
+            )
         else:
             first = self.t == 0
             previous = self.rtg[rows, np.maximum(self.t - 1, 0)]

@@ -82,8 +82,16 @@ def propagate(obs: np.ndarray, actions: np.ndarray, cfg: SimConfig) -> tuple[np.
 class ValuePolicy(Policy):
     """Greedy one-step lookahead on a value network, with epsilon-greedy exploration."""
 
-    def __init__(self, value: torch.nn.Module, cfg: SimConfig, gamma: float, *, epsilon: float = 0.0,
-                 rng: np.random.Generator | None = None, name: str = "value"):  # fmt: skip
+    def __init__(
+        self,
+        value: torch.nn.Module,
+        cfg: SimConfig,
+        gamma: float,
+        *,
+        epsilon: float = 0.0,
+        rng: np.random.Generator | None = None,
+        name: str = "value",
+    ):
         if epsilon > 0 and rng is None:
             raise ValueError("epsilon-greedy exploration needs an rng")
         self.value, self.cfg, self.name = value, cfg, name

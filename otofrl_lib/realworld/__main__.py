@@ -37,8 +37,17 @@ def main(argv: list[str] | None = None) -> int:
     except (TrajectoryFileError, FileNotFoundError, ValueError) as err:
         parser.error(str(err))
     result = evaluate_replay(policy, world, sim, progress=False)
-    print(json.dumps({"method": args.method, "trajectories": args.trajectories, "windows": len(world.windows),
-                      "seed": rw.seed, "summary": result.summary}))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "method": args.method,
+                "trajectories": args.trajectories,
+                "windows": len(world.windows),
+                "seed": rw.seed,
+                "summary": result.summary,
+            }
+        )
+    )
     return 0
 
 

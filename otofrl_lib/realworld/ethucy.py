@@ -59,8 +59,10 @@ class Recording:
     def __post_init__(self):
         expected = (len(self.time), len(self.ids), 2)
         if self.position.shape != expected:
-            raise ValueError(f"Recording of {self.source}: position has shape {self.position.shape}, "
-                             f"expected {expected} from time [T] and ids [P]")  # fmt: skip
+            raise ValueError(
+                f"Recording of {self.source}: position has shape {self.position.shape}, "
+                f"expected {expected} from time [T] and ids [P]"
+            )
 
     @property
     def present(self) -> np.ndarray:  # [T, P] bool
@@ -103,8 +105,9 @@ def _parse(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             where = f"{path}, line {number}"
             fields = text.split()
             if len(fields) != len(COLUMNS):
-                raise TrajectoryFileError(f"{where}: found {len(fields)} columns, expected {len(COLUMNS)} "
-                                          f"({', '.join(COLUMNS)})")  # fmt: skip
+                raise TrajectoryFileError(
+                    f"{where}: found {len(fields)} columns, expected {len(COLUMNS)} ({', '.join(COLUMNS)})"
+                )
             values = []
             for name, field in zip(COLUMNS, fields):
                 try:
@@ -120,9 +123,11 @@ def _parse(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             pid = int(pid)
             if pid in latest and frame <= float(latest[pid][0]):
                 before, before_line = latest[pid]
-                raise TrajectoryFileError(f"{where}: pedestrian {pid} at frame {fields[0]} after frame {before} "
-                                          f"(line {before_line}); a pedestrian's frames must strictly increase "
-                                          "along the file")  # fmt: skip
+                raise TrajectoryFileError(
+                    f"{where}: pedestrian {pid} at frame {fields[0]} after frame {before} "
+                    f"(line {before_line}); a pedestrian's frames must strictly increase "
+                    "along the file"
+                )
             latest[pid] = (fields[0], number)
             frames.append(frame)
             ids.append(pid)
@@ -151,15 +156,20 @@ def read_ethucy(path: str | Path, *, frame_rate: float = 25.0, dt: float = 0.25)
     pedestrians, starts = np.unique(ids[order], return_index=True)  # [P] ascending, [P] group starts in order
     span_steps = (times.max() - t0 + TIME_TOLERANCE) / dt
     if (span_steps + 1) * len(pedestrians) > MAX_CELLS:
-        raise ValueError(f"read_ethucy({path}): dt = {dt!r} s gives {span_steps + 1:.3g} steps x "
-                         f"{len(pedestrians)} pedestrians, over {MAX_CELLS:,} cells; is dt in seconds?")  # fmt: skip
+        raise ValueError(
+            f"read_ethucy({path}): dt = {dt!r} s gives {span_steps + 1:.3g} steps x "
+            f"{len(pedestrians)} pedestrians, over {MAX_CELLS:,} cells; is dt in seconds?"
+        )
     clock = t0 + np.arange(math.floor(span_steps) + 1) * dt  # [T] s, the file's time base
     position = np.full((len(clock), len(pedestrians), 2), np.nan)
     for column, track in enumerate(np.split(order, starts[1:])):
         t, p = times[track], xy[track]  # [n] increasing, [n, 2]
-        inside = slice(np.searchsorted(clock, t[0] - TIME_TOLERANCE, side="left"),
-                       np.searchsorted(clock, t[-1] + TIME_TOLERANCE, side="right"))  # fmt: skip
+        inside = slice(
+            np.searchsorted(clock, t[0] - TIME_TOLERANCE, side="left"),
+            np.searchsorted(clock, t[-1] + TIME_TOLERANCE, side="right"),
+        )
         for axis in range(2):
             position[inside, column, axis] = np.interp(clock[inside], t, p[:, axis])
-    return Recording(time=np.arange(len(clock)) * dt, position=position, ids=pedestrians, dt=float(dt),
-                     source=str(path))  # fmt: skip
+    return Recording(
+        time=np.arange(len(clock)) * dt, position=position, ids=pedestrians, dt=float(dt), source=str(path)
+    )

@@ -40,8 +40,10 @@ def read_log(path, people_topic: str, odometry_topic: str, *, max_speed: float =
     frames = rosbag.read_people(path, people_topic)
     odometry = rosbag.read_odometry(path, odometry_topic)
     if not frames or not len(odometry.time):
-        raise rosbag.BagError(f"{path}: {people_topic} has {len(frames)} messages, {odometry_topic} "
-                              f"{len(odometry.time)}; a log needs both")  # fmt: skip
+        raise rosbag.BagError(
+            f"{path}: {people_topic} has {len(frames)} messages, {odometry_topic} "
+            f"{len(odometry.time)}; a log needs both"
+        )
     velocities = rosbag.people_velocities(frames, max_speed)  # [P_k, 2] per frame
     people_time = np.array([f.time for f in frames])
     nearest = np.abs(people_time[None] - odometry.time[:, None]).argmin(axis=1)  # [K]
@@ -49,8 +51,10 @@ def read_log(path, people_topic: str, odometry_topic: str, *, max_speed: float =
     late = np.abs(people_time[nearest] - odometry.time) > period / 2
     if late.any():
         k = int(np.flatnonzero(late)[0])
-        raise rosbag.BagError(f"{path}: no {people_topic} message within {period / 2:.3f} s of the {odometry_topic} "
-                              f"stamp {odometry.time[k]:.3f} s")  # fmt: skip
+        raise rosbag.BagError(
+            f"{path}: no {people_topic} message within {period / 2:.3f} s of the {odometry_topic} "
+            f"stamp {odometry.time[k]:.3f} s"
+        )
     width = max(len(f.ids) for f in frames)
     position = np.full((len(nearest), width, 2), np.nan)
     velocity = np.full((len(nearest), width, 2), np.nan)
@@ -80,10 +84,26 @@ def from_replay(episode: dict, world: RecordedCrowd, time_offset: float = 0.0) -
 def joint_states(log: RobotLog, goal: np.ndarray, cfg: SimConfig, padding_distance: float) -> np.ndarray:
     """The policy's observation [K, n_humans, 13] at each logged state, the robot heading for ``goal`` [2]."""
     goals = np.broadcast_to(goal, log.robot_position.shape).astype(np.float64)
-    people, velocity = observed_people(log.robot_position, log.robot_velocity, goals, log.people_position,
-                                       log.people_velocity, cfg.n_humans, padding_distance)  # fmt: skip
-    return observe.joint_state(log.robot_position, log.robot_velocity, goals, log.robot_yaw, cfg.robot_radius,
-                               cfg.robot_v_pref, people, velocity, cfg.human_radius)  # fmt: skip
+    people, velocity = observed_people(
+        log.robot_position,
+        log.robot_velocity,
+        goals,
+        log.people_position,
+        log.people_velocity,
+        cfg.n_humans,
+        padding_distance,
+    )
+    return observe.joint_state(
+        log.robot_position,
+        log.robot_velocity,
+        goals,
+        log.robot_yaw,
+        cfg.robot_radius,
+        cfg.robot_v_pref,
+        people,
+        velocity,
+        cfg.human_radius,
+    )
 
 
 def commands(policy: Policy, log: RobotLog, goal: np.ndarray, cfg: SimConfig, padding_distance: float) -> np.ndarray:

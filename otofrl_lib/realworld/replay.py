@@ -39,8 +39,16 @@ class Windows:
         return len(self.start)
 
 
-def choose_windows(recording: Recording, n: int, cfg: SimConfig, *, seed: int, crossing: float = 8.0,
-                   clearance: float = 0.5, tries: int = 16) -> Windows:  # fmt: skip
+def choose_windows(
+    recording: Recording,
+    n: int,
+    cfg: SimConfig,
+    *,
+    seed: int,
+    crossing: float = 8.0,
+    clearance: float = 0.5,
+    tries: int = 16,
+) -> Windows:
     """``n`` windows of ``cfg.max_steps`` steps over ``recording``, the robot crossing its busiest region.
 
     The rule: window starts are drawn without replacement (seeded) among those whose window holds at
@@ -53,11 +61,14 @@ def choose_windows(recording: Recording, n: int, cfg: SimConfig, *, seed: int, c
     if n < 1:
         raise ValueError(f"n = {n}: at least one window")
     if abs(recording.dt - cfg.time_step) > 1e-12:
-        raise ValueError(f"{recording.source}: resampled at dt = {recording.dt} s, the simulator steps {cfg.time_step} s")
+        raise ValueError(
+            f"{recording.source}: resampled at dt = {recording.dt} s, the simulator steps {cfg.time_step} s"
+        )
     steps = cfg.max_steps + 1  # states of an episode that runs to its time limit
     if len(recording.time) < steps:
-        raise ValueError(f"{recording.source}: {len(recording.time)} steps of {recording.dt} s, "
-                         f"shorter than one episode ({steps})")  # fmt: skip
+        raise ValueError(
+            f"{recording.source}: {len(recording.time)} steps of {recording.dt} s, shorter than one episode ({steps})"
+        )
     present = recording.present  # [T, P]
     rng = np.random.default_rng(seed)
     starts, robot_start, robot_goal = [], [], []
@@ -81,9 +92,15 @@ def choose_windows(recording: Recording, n: int, cfg: SimConfig, *, seed: int, c
     raise ValueError(f"{recording.source}: only {len(starts)} windows meet the rule, {n} asked for")
 
 
-def observed_people(robot_position: np.ndarray, robot_velocity: np.ndarray, robot_goal: np.ndarray,
-                    people_position: np.ndarray, people_velocity: np.ndarray, n: int,
-                    padding_distance: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def observed_people(
+    robot_position: np.ndarray,
+    robot_velocity: np.ndarray,
+    robot_goal: np.ndarray,
+    people_position: np.ndarray,
+    people_velocity: np.ndarray,
+    n: int,
+    padding_distance: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities [B, n, 2] of the people a robot observes: the ``n`` nearest present
     (``people_*`` [B, P, 2], NaN where absent), then virtual ones ``padding_distance`` behind the
     robot (opposite its goal) moving with it (``robot_*`` [B, 2])."""
@@ -97,8 +114,10 @@ def observed_people(robot_position: np.ndarray, robot_velocity: np.ndarray, robo
     behind = observe.to_world(np.array([[-padding_distance, 0.0]]), observe.frame_angle(robot_position, robot_goal))
     chosen = np.take_along_axis(people_position, nearest[..., None], axis=1)  # [B, n, 2]
     chosen_velocity = np.take_along_axis(people_velocity, nearest[..., None], axis=1)
-    return (np.where(real[..., None], chosen, (robot_position + behind)[:, None]),
-            np.where(real[..., None], chosen_velocity, robot_velocity[:, None]))  # fmt: skip
+    return (
+        np.where(real[..., None], chosen, (robot_position + behind)[:, None]),
+        np.where(real[..., None], chosen_velocity, robot_velocity[:, None]),
+    )
 
 
 def nearest_gap(people_position: np.ndarray, robot_position: np.ndarray, cfg: SimConfig) -> np.ndarray:
@@ -108,8 +127,9 @@ def nearest_gap(people_position: np.ndarray, robot_position: np.ndarray, cfg: Si
     return gap.min(axis=1) if gap.shape[1] else np.full(len(gap), np.inf)
 
 
-def recorded_step_gap(now: np.ndarray, after: np.ndarray, robot_position: np.ndarray, robot_velocity: np.ndarray,
-                      cfg: SimConfig) -> np.ndarray:  # fmt: skip
+def recorded_step_gap(
+    now: np.ndarray, after: np.ndarray, robot_position: np.ndarray, robot_velocity: np.ndarray, cfg: SimConfig
+) -> np.ndarray:
     """d_min [B] of a step (eq. 5) among recorded people: each present moves from its position ``now`` to
     ``after`` ([B, P, 2], NaN where absent), the robot from ``robot_position`` with ``robot_velocity``
     ([B, 2]); one that appears during the step counts where it appears, one that leaves where it was."""
@@ -149,28 +169,51 @@ class RecordedCrowd:
             raise ValueError(f"window {int(windows.max())} asked for; the replay has {len(self.windows)}")
         start, goal = self.windows.robot_start[windows], self.windows.robot_goal[windows]
         to_goal = goal - start
-        return ReplayState(start.copy(), np.zeros_like(start), goal.copy(), libm.arctan2(to_goal[:, 1], to_goal[:, 0]),
-                           windows, np.zeros(len(windows), dtype=np.int64))  # fmt: skip
+        return ReplayState(
+            start.copy(),
+            np.zeros_like(start),
+            goal.copy(),
+            libm.arctan2(to_goal[:, 1], to_goal[:, 0]),
+            windows,
+            np.zeros(len(windows), dtype=np.int64),
+        )
 
     def _clock(self, state: ReplayState) -> np.ndarray:  # [B] clock index of the current state
         return self.windows.start[state.window.astype(np.int64)] + state.step
 
     def _observed(self, state: ReplayState, cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
         clock = self._clock(state)
-        return observed_people(state.robot_position, state.robot_velocity, state.robot_goal, self.position[clock],
-                               self.velocity[clock], cfg.n_humans, self.padding_distance)  # fmt: skip
+        return observed_people(
+            state.robot_position,
+            state.robot_velocity,
+            state.robot_goal,
+            self.position[clock],
+            self.velocity[clock],
+            cfg.n_humans,
+            self.padding_distance,
+        )
 
     def observation(self, state: ReplayState, cfg: SimConfig) -> np.ndarray:
         position, velocity = self._observed(state, cfg)
-        return observe.joint_state(state.robot_position, state.robot_velocity, state.robot_goal, state.robot_heading,
-                                   cfg.robot_radius, cfg.robot_v_pref, position, velocity, cfg.human_radius)  # fmt: skip
+        return observe.joint_state(
+            state.robot_position,
+            state.robot_velocity,
+            state.robot_goal,
+            state.robot_heading,
+            cfg.robot_radius,
+            cfg.robot_v_pref,
+            position,
+            velocity,
+            cfg.human_radius,
+        )
 
     def step(self, state: ReplayState, action: np.ndarray, cfg: SimConfig) -> tuple[ReplayState, crowd.StepOutcome]:
         """The robot moves as in the simulator, the pedestrians as recorded (``recorded_step_gap``)."""
         robot_vel, robot_position, reached = crowd.robot_motion(state, action, cfg)
         clock = self._clock(state)
-        min_distance = recorded_step_gap(self.position[clock], self.position[clock + 1], state.robot_position,
-                                         robot_vel, cfg)  # fmt: skip
+        min_distance = recorded_step_gap(
+            self.position[clock], self.position[clock + 1], state.robot_position, robot_vel, cfg
+        )
         outcome = crowd.reward_and_outcome(min_distance, reached, state.step + 1 >= cfg.max_steps, cfg)
         return replace(state, robot_position=robot_position, robot_velocity=robot_vel, step=state.step + 1), outcome
 
@@ -205,9 +248,17 @@ def recorded_crowd(path: str | Path, rw: RealWorldConfig, sim: SimConfig) -> Rec
     return RecordedCrowd(recording, windows, padding_distance=rw.padding_distance)
 
 
-def evaluate_replay(policy: Policy, world: RecordedCrowd, sim: SimConfig, *, keep_episodes: bool = False,
-                    progress: bool = True) -> Evaluation:  # fmt: skip
+def evaluate_replay(
+    policy: Policy, world: RecordedCrowd, sim: SimConfig, *, keep_episodes: bool = False, progress: bool = True
+) -> Evaluation:
     """Every Table II metric of ``policy`` over the replay's windows, all played side by side."""
-    return measure(policy, np.arange(len(world.windows)), sim, batch_size=len(world.windows),
-                   efficiency_unit=eval_config().efficiency_unit, keep_episodes=keep_episodes, progress=progress,
-                   world=world)  # fmt: skip
+    return measure(
+        policy,
+        np.arange(len(world.windows)),
+        sim,
+        batch_size=len(world.windows),
+        efficiency_unit=eval_config().efficiency_unit,
+        keep_episodes=keep_episodes,
+        progress=progress,
+        world=world,
+    )

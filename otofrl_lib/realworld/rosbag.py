@@ -227,8 +227,13 @@ def _people_message(store: Typestore, frame: PeopleFrame, people_type: str, fram
         return t[POSE_ARRAY](header=header, poses=poses)
     people = [
         t["people_msgs/msg/PositionMeasurement"](
-            header=header, name="leg_detector", object_id=track, pos=t["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
-            reliability=1.0, covariance=np.zeros(9), initialization=0,
+            header=header,
+            name="leg_detector",
+            object_id=track,
+            pos=t["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+            reliability=1.0,
+            covariance=np.zeros(9),
+            initialization=0,
         )
         for track, (x, y) in zip(frame.ids, frame.position.tolist())
     ]
@@ -247,11 +252,14 @@ def _odometry_messages(store: Typestore, odometry: Odometry, frame_id: str) -> l
         orientation = t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=qz, w=qw)
         pose = t["geometry_msgs/msg/Pose"](position=point(x=x, y=y, z=0.0), orientation=orientation)
         twist = t["geometry_msgs/msg/Twist"](linear=vector(x=vx, y=vy, z=0.0), angular=vector(x=0.0, y=0.0, z=0.0))
-        messages.append(t[ODOMETRY](
-            header=_header(store, time, frame_id), child_frame_id=_CHILD_FRAME,
-            pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
-            twist=t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)),
-        ))
+        messages.append(
+            t[ODOMETRY](
+                header=_header(store, time, frame_id),
+                child_frame_id=_CHILD_FRAME,
+                pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                twist=t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)),
+            )
+        )
     return messages
 
 

@@ -10,7 +10,7 @@ exist exactly once. Everything that is random is keyed by the scenario seed
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -33,7 +33,9 @@ class BatchRows:
 
     def concatenate(self, other):
         """This state's environments followed by ``other``'s."""
-        return type(self)(**{f.name: np.concatenate([getattr(self, f.name), getattr(other, f.name)]) for f in fields(self)})
+        return type(self)(
+            **{f.name: np.concatenate([getattr(self, f.name), getattr(other, f.name)]) for f in fields(self)}
+        )
 
     def put_rows(self, rows: np.ndarray, fresh):
         """A copy with rows ``rows`` replaced by the rows of ``fresh`` (autoreset of finished envs)."""
@@ -118,7 +120,9 @@ class ScenarioStream:
         have = 0 if self._ahead is None else self._ahead.batch_size - self._used
         if self._ahead is None or have < n:
             first_new = self.next_index + have
-            fresh = reset(scenarios.scenario_seed(self.split, first_new + np.arange(max(self.block, n - have))), self.cfg)
+            fresh = reset(
+                scenarios.scenario_seed(self.split, first_new + np.arange(max(self.block, n - have))), self.cfg
+            )
             self._ahead = fresh if have == 0 else self._ahead.rows(slice(self._used, None)).concatenate(fresh)
             self._used = 0
         out = self._ahead.rows(slice(self._used, self._used + n))
@@ -141,9 +145,16 @@ def restart_finished(state: CrowdState, done: np.ndarray, stream: ScenarioStream
 def observation(state: CrowdState, cfg: SimConfig) -> np.ndarray:
     """The robot-centric joint state [B, N, 13] float32 (eqs. (1)-(3))."""
     return observe.joint_state(
-        state.robot_position, state.robot_velocity, state.robot_goal, state.robot_heading,
-        cfg.robot_radius, cfg.robot_v_pref, state.human_position, state.human_velocity, cfg.human_radius,
-    )  # fmt: skip
+        state.robot_position,
+        state.robot_velocity,
+        state.robot_goal,
+        state.robot_heading,
+        cfg.robot_radius,
+        cfg.robot_v_pref,
+        state.human_position,
+        state.human_velocity,
+        cfg.human_radius,
+    )
 
 
 def world_info(state: CrowdState) -> dict[str, np.ndarray]:
@@ -171,7 +182,7 @@ def min_gap(state: CrowdState, cfg: SimConfig) -> np.ndarray:
     return gap.min(axis=1) if gap.shape[1] else np.full(state.batch_size, np.inf)
 
 
-def step_info(state: CrowdState, outcome: "StepOutcome | None", cfg: SimConfig) -> dict[str, np.ndarray]:
+def step_info(state: CrowdState, outcome: StepOutcome | None, cfg: SimConfig) -> dict[str, np.ndarray]:
     """Info arrays [B, ...]: world state, scenario seed, d_min and event (at reset: current gap, no event)."""
     info = world_info(state)
     info["scenario_seed"] = state.seed.copy()
@@ -218,29 +229,37 @@ def human_velocities(state: CrowdState, cfg: SimConfig) -> np.ndarray:
     # Each pair j < k once, from j's side; k's lines towards j are their exact negation.
     first, second, slot_pair = _pair_slots(n_h)
     dist_sq, *signed = orca.line_geometry(
-        *(pos[:, second] - pos[:, first]), *(vel[:, first] - vel[:, second]),
-        (cfg.human_radius + margin) + (cfg.human_radius + margin), params,
-    )  # fmt: skip
+        *(pos[:, second] - pos[:, first]),
+        *(vel[:, first] - vel[:, second]),
+        (cfg.human_radius + margin) + (cfg.human_radius + margin),
+        params,
+    )
     n_pairs = len(first)
     signed = np.stack(signed)  # [4, P, B]
     geometry = [dist_sq[slot_pair % n_pairs], *np.concatenate([signed, -signed], axis=1)[:, slot_pair]]  # [M, N, B]
     if cfg.robot_visible:
         robot = orca.line_geometry(
-            *(state.robot_position.T[:, None, :] - pos), *(vel - state.robot_velocity.T[:, None, :]),
-            (cfg.human_radius + margin) + (cfg.robot_radius + margin), params,
-        )  # fmt: skip
+            *(state.robot_position.T[:, None, :] - pos),
+            *(vel - state.robot_velocity.T[:, None, :]),
+            (cfg.human_radius + margin) + (cfg.robot_radius + margin),
+            params,
+        )
         geometry = [np.concatenate([q, r[None]]) for q, r in zip(geometry, robot)]
     n_agents, n_nb = n_env * n_h, len(geometry[0])
     goal = np.ascontiguousarray(state.human_goal.transpose(2, 1, 0))
     pref_x, pref_y = preferred_velocity(goal[0] - pos[0], goal[1] - pos[1])
     new_x, new_y, _ = orca.solve_lines(
-        [q.reshape(n_nb, n_agents) for q in geometry], *vel.reshape(2, n_agents), np.full(n_agents, cfg.human_v_pref),
-        pref_x.ravel(), pref_y.ravel(), params,
-    )  # fmt: skip
+        [q.reshape(n_nb, n_agents) for q in geometry],
+        *vel.reshape(2, n_agents),
+        np.full(n_agents, cfg.human_v_pref),
+        pref_x.ravel(),
+        pref_y.ravel(),
+        params,
+    )
     return np.stack([new_x.reshape(n_h, n_env).T, new_y.reshape(n_h, n_env).T], axis=-1)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _pair_slots(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pairs j < k of n humans (first, second [P]) and, per neighbour slot of ``_others_index``,
     [M, N]: the pair p seen from its first human, or P + p seen from its second."""
@@ -320,8 +339,10 @@ def checked_actions(action, batch_size: int) -> np.ndarray:
     action = action.astype(np.float64)
     bad = ~np.isfinite(action).all(axis=1)
     if bad.any():
-        raise ValueError(f"non-finite action {action[bad][0].tolist()} in environment(s) {np.flatnonzero(bad)[:8].tolist()}: "
-                         f"expected {ACTION_SPACE}")  # fmt: skip
+        raise ValueError(
+            f"non-finite action {action[bad][0].tolist()} in environment(s) {np.flatnonzero(bad)[:8].tolist()}: "
+            f"expected {ACTION_SPACE}"
+        )
     return action
 
 
@@ -358,7 +379,9 @@ def robot_motion(state, action: np.ndarray, cfg: SimConfig) -> tuple[np.ndarray,
     v_max), its new position [B, 2], and whether it reached its goal [B] (d_g <= r). ``state``: any
     with the robot's position and goal (the simulated crowd's, or a replay of recorded pedestrians)."""
     action = checked_actions(action, len(state.robot_position))
-    robot_vel = observe.to_world(clip_norm(action, cfg.v_max), observe.frame_angle(state.robot_position, state.robot_goal))
+    robot_vel = observe.to_world(
+        clip_norm(action, cfg.v_max), observe.frame_angle(state.robot_position, state.robot_goal)
+    )
     robot_position = state.robot_position + robot_vel * cfg.time_step
     reached = _norm(robot_position - state.robot_goal)[:, 0] <= cfg.robot_radius
     return robot_vel, robot_position, reached
@@ -423,8 +446,9 @@ def _renew_goals(state: CrowdState, robot_position, human_position, cfg: SimConf
     for r in range(int(rank[arrived].max()) + 1):
         env, human = np.nonzero(arrived & (rank == r))
         # Points to keep clear of: robot position and goal, every human's position and (current) goal.
-        points = np.concatenate([robot_position[env, None], state.robot_goal[env, None],
-                                 human_position[env], goal[env]], axis=1)  # fmt: skip
+        points = np.concatenate(
+            [robot_position[env, None], state.robot_goal[env, None], human_position[env], goal[env]], axis=1
+        )
         mask = np.ones(points.shape[:2], dtype=bool)
         rows = np.arange(len(env))
         mask[rows, 2 + human] = False  # the human itself

@@ -169,8 +169,10 @@ class CircleCrossingVectorEnv(VectorEnv):
                 raise ValueError("vector reset options: 'split' and 'indices' (one index per environment)")
             indices = np.asarray(options["indices"])
             if indices.shape != (self.num_envs,):
-                raise ValueError(f"vector reset options: {len(np.atleast_1d(indices))} indices given for "
-                                 f"{self.num_envs} environments; one per environment")  # fmt: skip
+                raise ValueError(
+                    f"vector reset options: {len(np.atleast_1d(indices))} indices given for "
+                    f"{self.num_envs} environments; one per environment"
+                )
             scenario_seeds = scenarios.scenario_seed(options["split"], indices)
         self._state = crowd.reset(scenario_seeds, self.cfg)
         return crowd.observation(self._state, self.cfg), _with_masks(crowd.step_info(self._state, None, self.cfg))

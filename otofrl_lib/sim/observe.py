@@ -12,10 +12,12 @@ The frame has its origin at the robot and its x axis pointing at the robot's goa
 from __future__ import annotations
 
 import numpy as np
+
 from otofrl_lib.sim import libm
 
 FEATURES = ("d_g", "v_pref", "theta", "r", "v_x", "v_y", "px_i", "py_i", "vx_i", "vy_i", "r_i", "d_i", "r_sum")
 N_FEATURES = len(FEATURES)
+SELF_STATE = 6  # d_g, v_pref, theta, r, v_x, v_y lead every row of the joint state
 
 
 def frame_angle(robot_position: np.ndarray, robot_goal: np.ndarray) -> np.ndarray:

@@ -25,6 +25,7 @@ unchanged) skip the linear programs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 
 RVO_EPSILON = 1e-5  # RVO2's Vector2.cc: threshold for (almost) parallel lines.
@@ -196,15 +197,18 @@ def _lp3(lines: np.ndarray, active: np.ndarray, begin: np.ndarray, radius, res_x
     keep = np.tri(n_lines - 1, dtype=bool).T[:, :, None] & ~(parallel & (dxi * dxj + dyi * dyj > 0.0))
     proj = np.stack([proj_dx / norm, proj_dy / norm, proj_px, proj_py]) * keep
     n_proj = (n_lines - 1) * n
-    cand_x, cand_y, fail = _lp2(proj.reshape(4, n_lines - 1, n_proj), np.tile(radius, n_lines - 1),
-                                -dy[1:].ravel(), dx[1:].ravel(), True)  # fmt: skip
+    cand_x, cand_y, fail = _lp2(
+        proj.reshape(4, n_lines - 1, n_proj), np.tile(radius, n_lines - 1), -dy[1:].ravel(), dx[1:].ravel(), True
+    )
     # A failure is float error only (RVO2): keep the result.
     solved = np.concatenate([np.ones(n, dtype=bool), fail == n_lines - 1]).reshape(n_lines, n)
     cand_x = np.concatenate([-dy[0] * radius, cand_x]).reshape(n_lines, n)
     cand_y = np.concatenate([dx[0] * radius, cand_y]).reshape(n_lines, n)
     distance = np.zeros(n)
     for line in range(n_lines):
-        consider = active[line] & (line >= begin) & (dx[line] * (py[line] - res_y) - dy[line] * (px[line] - res_x) > distance)
+        consider = (
+            active[line] & (line >= begin) & (dx[line] * (py[line] - res_y) - dy[line] * (px[line] - res_x) > distance)
+        )
         take = consider & solved[line]
         res_x = np.where(take, cand_x[line], res_x)
         res_y = np.where(take, cand_y[line], res_y)
@@ -228,8 +232,9 @@ def _prepare(dist_sq, dir_x, dir_y, half_x, half_y, vel_x, vel_y, mask, params: 
     return lines, rank, active
 
 
-def solve(rel_px, rel_py, rel_vx, rel_vy, comb_radius, vel_x, vel_y, max_speed, pref_x, pref_y,
-          params: OrcaParams, mask=None):  # fmt: skip
+def solve(
+    rel_px, rel_py, rel_vx, rel_vy, comb_radius, vel_x, vel_y, max_speed, pref_x, pref_y, params: OrcaParams, mask=None
+):
     """New velocities as RVO2's Agent::computeNewVelocity (no obstacles), slot-major.
 
     ``rel_px, rel_py`` [M, A]: neighbour position minus the agent's; ``rel_vx, rel_vy``
@@ -263,9 +268,13 @@ def solve_lines(geometry, vel_x, vel_y, max_speed, pref_x, pref_y, params: OrcaP
     if len(failed):
         n_active = active[:, agents[failed]].sum(axis=0)  # active lines come first in rank order
         res_x[failed], res_y[failed] = _lp3(
-            sub[:, :, failed], np.arange(n_lines)[:, None] < n_active, fail[failed], max_speed[agents[failed]],
-            res_x[failed], res_y[failed],
-        )  # fmt: skip
+            sub[:, :, failed],
+            np.arange(n_lines)[:, None] < n_active,
+            fail[failed],
+            max_speed[agents[failed]],
+            res_x[failed],
+            res_y[failed],
+        )
         feasible[agents[failed]] = False
     new_x[agents], new_y[agents] = res_x, res_y
     return new_x, new_y, feasible
@@ -326,9 +335,14 @@ def orca_velocities(
     new_x, new_y, feasible = solve(
         *_slot_major(position, velocity, nb_position, nb_velocity),
         (np.asarray(radius, dtype=np.float64)[:, None] + nb_radius).T,
-        velocity[:, 0], velocity[:, 1], np.asarray(max_speed, dtype=np.float64),
-        pref_velocity[:, 0], pref_velocity[:, 1], params, np.asarray(nb_mask).T,
-    )  # fmt: skip
+        velocity[:, 0],
+        velocity[:, 1],
+        np.asarray(max_speed, dtype=np.float64),
+        pref_velocity[:, 0],
+        pref_velocity[:, 1],
+        params,
+        np.asarray(nb_mask).T,
+    )
     return np.stack([new_x, new_y], axis=-1), feasible
 
 

@@ -4,11 +4,10 @@ All functions take world-frame NumPy arrays for a single episode:
 robot_positions [T+1, 2], robot_goal [2], human_positions / human_goals
 [T+1, N, 2], human_radius scalar or [N], collisions bool [T] or None.
 """
+
 from __future__ import annotations
 
-import os
 import pathlib
-import tempfile
 
 import matplotlib
 import matplotlib.pyplot as plt
@@ -20,14 +19,14 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from otofrl_lib.config import SimConfig
+from otofrl_lib.io import atomic_path
 from otofrl_lib.sim.crowd import COLLISION
 
 ROBOT_COLOR = "gold"
 ROBOT_EDGE = "darkgoldenrod"
 
 
-def _validate(robot_positions, robot_goal, robot_radius, human_positions,
-              human_goals, human_radius, dt, collisions):
+def _validate(robot_positions, robot_goal, robot_radius, human_positions, human_goals, human_radius, dt, collisions):
     """Check shapes agree and return normalised float/bool arrays."""
     rp = np.asarray(robot_positions, dtype=float)
     if rp.ndim != 2 or rp.shape[1] != 2 or rp.shape[0] < 1:
@@ -63,18 +62,23 @@ def _validate(robot_positions, robot_goal, robot_radius, human_positions,
     if collisions is not None:
         col = np.asarray(collisions, dtype=bool)
         if col.shape != (steps - 1,):
-            raise ValueError(f"collisions must have shape [T]=[{steps - 1}] "
-                             f"(one per step), got {col.shape}")
+            raise ValueError(f"collisions must have shape [T]=[{steps - 1}] (one per step), got {col.shape}")
     return rp, rg, float(robot_radius), hp, hg, hr, float(dt), col
 
 
 def episode_arrays(episode: dict, cfg: SimConfig) -> dict:
     """The keyword arguments of ``plot_trajectory`` and ``animate_episode`` for an episode of ``rollout``."""
     info = episode["infos"]
-    return dict(robot_positions=info["robot_position"], robot_goal=info["robot_goal"][0],
-                robot_radius=cfg.robot_radius, human_positions=info["human_positions"],
-                human_goals=info["human_goals"], human_radius=cfg.human_radius, dt=cfg.time_step,
-                collisions=info["event"][1:] == COLLISION)  # fmt: skip
+    return dict(
+        robot_positions=info["robot_position"],
+        robot_goal=info["robot_goal"][0],
+        robot_radius=cfg.robot_radius,
+        human_positions=info["human_positions"],
+        human_goals=info["human_goals"],
+        human_radius=cfg.human_radius,
+        dt=cfg.time_step,
+        collisions=info["event"][1:] == COLLISION,
+    )
 
 
 def _human_colors(n):
@@ -94,9 +98,21 @@ def _set_limits(ax, rp, rg, rr, hp, hg, hr):
     ax.set_ylabel("y (m)")
 
 
-def plot_trajectory(ax=None, *, robot_positions, robot_goal, robot_radius,
-                    human_positions, human_goals, human_radius, dt,
-                    collisions=None, title=None, time_marks_every=1.0, legend=True):
+def plot_trajectory(
+    ax=None,
+    *,
+    robot_positions,
+    robot_goal,
+    robot_radius,
+    human_positions,
+    human_goals,
+    human_radius,
+    dt,
+    collisions=None,
+    title=None,
+    time_marks_every=1.0,
+    legend=True,
+):
     """Draw a CrowdNav-style trajectory plot of one episode and return the Axes.
 
     Paths are lines; discs with the elapsed time written inside are drawn every
@@ -105,8 +121,8 @@ def plot_trajectory(ax=None, *, robot_positions, robot_goal, robot_radius,
     ``legend=False`` leaves the legend out (panels of one figure share one).
     """
     rp, rg, rr, hp, hg, hr, dt, col = _validate(
-        robot_positions, robot_goal, robot_radius, human_positions,
-        human_goals, human_radius, dt, collisions)
+        robot_positions, robot_goal, robot_radius, human_positions, human_goals, human_radius, dt, collisions
+    )
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 7))
     last = rp.shape[0] - 1
@@ -116,10 +132,8 @@ def plot_trajectory(ax=None, *, robot_positions, robot_goal, robot_radius,
 
     def discs(path, radius, face, edge):
         for k in marks:
-            ax.add_patch(Circle(path[k], radius, facecolor=face, edgecolor=edge,
-                                alpha=0.35, lw=1, zorder=2))
-            ax.text(*path[k], f"{k * dt:.1f}", fontsize=6, ha="center",
-                    va="center", zorder=3)
+            ax.add_patch(Circle(path[k], radius, facecolor=face, edgecolor=edge, alpha=0.35, lw=1, zorder=2))
+            ax.text(*path[k], f"{k * dt:.1f}", fontsize=6, ha="center", va="center", zorder=3)
 
     for i, c in enumerate(colors):
         ax.plot(hp[:, i, 0], hp[:, i, 1], color=c, lw=1.2, zorder=1, label=f"human {i}")
@@ -169,26 +183,31 @@ def comparison_figure(panels: dict[str, dict], columns: int = 4, panel_size: flo
     for ax in used:
         ax.set_xlim(low[0], high[0])
         ax.set_ylim(low[1], high[1])
-    for ax in axes.flat[len(panels):]:
+    for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
-    handles = [Line2D([], [], color=ROBOT_EDGE, lw=2, label="robot"),
-               Line2D([], [], marker="*", ls="", color="red", ms=10, label="robot goal"),
-               Line2D([], [], marker="X", ls="", color="red", ms=8, label="collision"),
-               Line2D([], [], marker="x", ls="", color="gray", label="human goal")]  # fmt: skip
+    handles = [
+        Line2D([], [], color=ROBOT_EDGE, lw=2, label="robot"),
+        Line2D([], [], marker="*", ls="", color="red", ms=10, label="robot goal"),
+        Line2D([], [], marker="X", ls="", color="red", ms=8, label="collision"),
+        Line2D([], [], marker="x", ls="", color="gray", label="human goal"),
+    ]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     return fig
 
 
-def plot_recorded_window(ax=None, *, people, robot_positions, robot_goal, robot_radius, dt, collisions=None,
-                         title=None, time_marks_every=2.0):  # fmt: skip
+def plot_recorded_window(
+    ax=None, *, people, robot_positions, robot_goal, robot_radius, dt, collisions=None, title=None, time_marks_every=2.0
+):
     """A robot episode among recorded pedestrians, on the scene's coordinates: every pedestrian's track
     over the episode (``people`` [T+1, P, 2], NaN where absent) as a thin line with its end marked,
     the robot's path with its time every ``time_marks_every`` s, its goal, and a collision."""
     people, rp = np.asarray(people, dtype=float), np.asarray(robot_positions, dtype=float)
     if people.ndim != 3 or people.shape[2] != 2 or rp.shape != (people.shape[0], 2):
-        raise ValueError(f"plot_recorded_window needs people [T+1, P, 2] and robot_positions [T+1, 2]; got "
-                         f"{people.shape} and {rp.shape}")  # fmt: skip
+        raise ValueError(
+            f"plot_recorded_window needs people [T+1, P, 2] and robot_positions [T+1, 2]; got "
+            f"{people.shape} and {rp.shape}"
+        )
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 6))
     seen = ~np.isnan(people[..., 0]).all(axis=0)  # [P] pedestrians present at some step
@@ -213,9 +232,22 @@ def plot_recorded_window(ax=None, *, people, robot_positions, robot_goal, robot_
     return ax
 
 
-def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
-                    human_positions, human_goals, human_radius, dt,
-                    collisions=None, title=None, fps=8, dpi=80, human_weights=None):
+def animate_episode(
+    path,
+    *,
+    robot_positions,
+    robot_goal,
+    robot_radius,
+    human_positions,
+    human_goals,
+    human_radius,
+    dt,
+    collisions=None,
+    title=None,
+    fps=8,
+    dpi=80,
+    human_weights=None,
+):
     """Write a GIF (one frame per state) of the episode to ``path`` atomically.
 
     ``human_weights`` [T+1, N] (e.g. SARL's attention over the humans at each state) are written
@@ -225,8 +257,8 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
     error no file is left at ``path`` and the temporary file is removed.
     """
     rp, rg, rr, hp, hg, hr, dt, col = _validate(
-        robot_positions, robot_goal, robot_radius, human_positions,
-        human_goals, human_radius, dt, collisions)
+        robot_positions, robot_goal, robot_radius, human_positions, human_goals, human_radius, dt, collisions
+    )
     weights = None
     if human_weights is not None:
         weights = np.asarray(human_weights, dtype=float)
@@ -246,26 +278,29 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
         ax.set_title(title)
     colors = _human_colors(hp.shape[1])
     ax.plot(*rg, "*", color="red", ms=15, mec="darkred", zorder=4)
-    robot_trail, = ax.plot([], [], color=ROBOT_EDGE, lw=1.5, zorder=1)
-    robot_disc = ax.add_patch(Circle(rp[0], rr, facecolor=ROBOT_COLOR,
-                                     edgecolor=ROBOT_EDGE, zorder=3))
+    (robot_trail,) = ax.plot([], [], color=ROBOT_EDGE, lw=1.5, zorder=1)
+    robot_disc = ax.add_patch(Circle(rp[0], rr, facecolor=ROBOT_COLOR, edgecolor=ROBOT_EDGE, zorder=3))
     trails, human_discs, goal_marks = [], [], []
     for i, c in enumerate(colors):
         trails.append(ax.plot([], [], color=c, lw=1, zorder=1)[0])
-        human_discs.append(ax.add_patch(Circle(hp[0, i], hr[i], facecolor=c,
-                                               alpha=0.6, zorder=2)))
+        human_discs.append(ax.add_patch(Circle(hp[0, i], hr[i], facecolor=c, alpha=0.6, zorder=2)))
         goal_marks.append(ax.plot([], [], "x", color=c, ms=7, mew=2, zorder=4)[0])
     labels = [ax.text(0, 0, "", fontsize=8, zorder=5) for _ in colors] if weights is not None else []
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10)
-    ax.legend(handles=[Line2D([], [], marker="o", ls="", color=ROBOT_COLOR, label="robot"),
-                       Line2D([], [], marker="*", ls="", color="red", label="goal")],
-              loc="upper right", fontsize="small")
+    ax.legend(
+        handles=[
+            Line2D([], [], marker="o", ls="", color=ROBOT_COLOR, label="robot"),
+            Line2D([], [], marker="*", ls="", color="red", label="goal"),
+        ],
+        loc="upper right",
+        fontsize="small",
+    )
 
     def draw_step(k):
-        robot_trail.set_data(rp[:k + 1, 0], rp[:k + 1, 1])
+        robot_trail.set_data(rp[: k + 1, 0], rp[: k + 1, 1])
         robot_disc.center = rp[k]
         for i in range(len(colors)):
-            trails[i].set_data(hp[:k + 1, i, 0], hp[:k + 1, i, 1])
+            trails[i].set_data(hp[: k + 1, i, 0], hp[: k + 1, i, 1])
             human_discs[i].center = hp[k, i]
             goal_marks[i].set_data([hg[k, i, 0]], [hg[k, i, 1]])
         for i, label in enumerate(labels):
@@ -286,23 +321,15 @@ def animate_episode(path, *, robot_positions, robot_goal, robot_radius,
 def _write_gif(path: pathlib.Path, fig: Figure, draw_step, frames: int, fps: int, dpi: int) -> pathlib.Path:
     """Draw ``frames`` frames with ``draw_step(k)`` into a GIF at ``path``, atomically: on any error no
     file is left at ``path`` (an earlier one stays) and the temporary file is removed."""
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.gif", dir=path.parent)
-    os.close(fd)
-    tmp = pathlib.Path(tmp_name)
     writer = PillowWriter(fps=fps)
-    try:
-        # setup/grab/finish instead of writer.saving(): its finally-clause would
-        # write a partial GIF (or raise anew) and mask the original error.
-        with matplotlib.rc_context({"savefig.bbox": None}):
-            writer.setup(fig, tmp, dpi=dpi)
-            for k in range(frames):
-                draw_step(k)
-                writer.grab_frame()
-            writer.finish()
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    # setup/grab/finish instead of writer.saving(): its finally-clause would
+    # write a partial GIF (or raise anew) and mask the original error.
+    with atomic_path(path, suffix=".tmp.gif") as tmp, matplotlib.rc_context({"savefig.bbox": None}):
+        writer.setup(fig, tmp, dpi=dpi)
+        for k in range(frames):
+            draw_step(k)
+            writer.grab_frame()
+        writer.finish()
     return path
 
 
@@ -324,8 +351,9 @@ def radar_map(ax=None, *, people, command, goal, radar_range=5.0, human_radius=0
     when out of range)."""
     people, command, goal = np.asarray(people, dtype=float), np.asarray(command, dtype=float), np.asarray(goal, float)
     if people.ndim != 2 or people.shape[1] != 2 or command.shape != (2,) or goal.shape != (2,):
-        raise ValueError(f"radar_map needs people [P, 2], command [2], goal [2]; got {people.shape}, "
-                         f"{command.shape}, {goal.shape}")  # fmt: skip
+        raise ValueError(
+            f"radar_map needs people [P, 2], command [2], goal [2]; got {people.shape}, {command.shape}, {goal.shape}"
+        )
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 5))
     _radar_axes(ax, radar_range)
@@ -340,14 +368,15 @@ def radar_map(ax=None, *, people, command, goal, radar_range=5.0, human_radius=0
     return ax
 
 
-def animate_radar(path, *, people, commands, goals, times, radar_range=5.0, human_radius=0.3, title="", fps=4,
-                  dpi=80):  # fmt: skip
+def animate_radar(path, *, people, commands, goals, times, radar_range=5.0, human_radius=0.3, title="", fps=4, dpi=80):
     """A GIF of the radar map, one frame per logged state: ``people`` a list of [P_k, 2], ``commands`` and
     ``goals`` [K, 2], ``times`` [K] s, all in the robot frame of each state. Written atomically."""
     commands, goals, times = np.asarray(commands, float), np.asarray(goals, float), np.asarray(times, float)
     if not (len(people) == len(commands) == len(goals) == len(times)):
-        raise ValueError(f"animate_radar needs one entry per state: {len(people)} people frames, {len(commands)} "
-                         f"commands, {len(goals)} goals, {len(times)} times")  # fmt: skip
+        raise ValueError(
+            f"animate_radar needs one entry per state: {len(people)} people frames, {len(commands)} "
+            f"commands, {len(goals)} goals, {len(times)} times"
+        )
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig = Figure(figsize=(5, 5), dpi=dpi)
@@ -356,8 +385,15 @@ def animate_radar(path, *, people, commands, goals, times, radar_range=5.0, huma
 
     def draw_step(k):
         ax.clear()
-        radar_map(ax, people=people[k], command=commands[k], goal=goals[k], radar_range=radar_range,
-                  human_radius=human_radius, title=f"{title}  t = {times[k]:.2f} s")  # fmt: skip
+        radar_map(
+            ax,
+            people=people[k],
+            command=commands[k],
+            goal=goals[k],
+            radar_range=radar_range,
+            human_radius=human_radius,
+            title=f"{title}  t = {times[k]:.2f} s",
+        )
 
     try:
         return _write_gif(path, fig, draw_step, len(times), fps, dpi)

@@ -24,10 +24,12 @@ MAX_ROUNDS = 1000
 
 
 def _infeasible(what: str, cfg: SimConfig) -> ConfigError:
-    return ConfigError(f"{what} after {MAX_ROUNDS * _ATTEMPTS} candidates: the scene looks infeasible with "
-                       f"sim.n_humans = {cfg.n_humans}, sim.circle_radius = {cfg.circle_radius}, "
-                       f"sim.robot_radius = {cfg.robot_radius}, sim.human_radius = {cfg.human_radius}, "
-                       f"sim.discomfort_dist = {cfg.discomfort_dist}")  # fmt: skip
+    return ConfigError(
+        f"{what} after {MAX_ROUNDS * _ATTEMPTS} candidates: the scene looks infeasible with "
+        f"sim.n_humans = {cfg.n_humans}, sim.circle_radius = {cfg.circle_radius}, "
+        f"sim.robot_radius = {cfg.robot_radius}, sim.human_radius = {cfg.human_radius}, "
+        f"sim.discomfort_dist = {cfg.discomfort_dist}"
+    )
 
 
 def scenario_seed(split: str, index) -> np.ndarray:

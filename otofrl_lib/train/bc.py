@@ -1,10 +1,10 @@
 """Behaviour cloning on the offline dataset D_p: the 'BC (set)' and 'BC (MLP)' baselines.
 
 The policy network (``models.bc``) regresses the dataset's actions from the states by mean
-squared error, with Adam on mini-batches drawn uniformly from every (s, a) pair of the CQL data
-(``train.cql.transitions``); the encoder ("set" or "flat", ``config.STATE_ENCODERS``) picks the
-method. The loop is CQL's (``train.cql.train_cql``): seeded, validated every ``eval_every``
-updates and at the end, and, given a ``checkpoint`` file, checkpointed every ``checkpoint_every``
+squared error, with Adam on mini-batches drawn uniformly from every (s, a) pair of the dataset's
+transitions (``data.transitions.flat_transitions``); the encoder ("set" or "flat", ``config.STATE_ENCODERS``)
+picks the method. The loop is CQL's and IQL's (``train.common.train_on_transitions``): seeded, validated
+every ``eval_every`` updates and at the end, and, given a ``checkpoint`` file, checkpointed every ``checkpoint_every``
 updates (network, optimiser, random states, history) and resumed from there bit for bit.
 """
 
@@ -22,7 +22,7 @@ from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.train.common import TrainingRun, optimizer_step, resume_identity, train_on_transitions
 
-KEYS = ("states", "actions")  # what cloning reads of ``train.cql.transitions``
+KEYS = ("states", "actions")  # what cloning reads of ``data.transitions.flat_transitions``
 
 
 class BCPolicy(Policy):
@@ -69,21 +69,47 @@ class BC:
 
 def run_identity(cfg: BCConfig, encoder: str, data: dict[str, np.ndarray]) -> dict:
     """The config a resumed run must share, with the encoder, the data's size and widths."""
-    return resume_identity(cfg, state_encoder=encoder, transitions=len(data["states"]),
-                           state_dim=data["states"].shape[1], act_dim=data["actions"].shape[1])  # fmt: skip
+    return resume_identity(
+        cfg,
+        state_encoder=encoder,
+        transitions=len(data["states"]),
+        state_dim=data["states"].shape[1],
+        act_dim=data["actions"].shape[1],
+    )
 
 
-def train_bc(data: dict[str, np.ndarray], sim: SimConfig, cfg: BCConfig, encoder: str, *,
-             checkpoint: str | Path | None = None, validation: EvalConfig | None = None,
-             stop_after: int | None = None, progress: bool = True) -> TrainingRun:  # fmt: skip
-    """``cfg.updates`` cloning updates on mini-batches drawn uniformly from ``data`` (``train.cql.transitions``),
-    in ``common.train_on_transitions``'s loop; ``encoder``: "set" ('BC (set)') or "flat" ('BC (MLP)')."""
+def train_bc(
+    data: dict[str, np.ndarray],
+    sim: SimConfig,
+    cfg: BCConfig,
+    encoder: str,
+    *,
+    checkpoint: str | Path | None = None,
+    validation: EvalConfig | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> TrainingRun:
+    """``cfg.updates`` cloning updates on mini-batches drawn uniformly from ``data``
+    (``data.transitions.flat_transitions``), in ``common.train_on_transitions``'s loop; ``encoder``: "set"
+    ('BC (set)') or "flat" ('BC (MLP)')."""
+
     def build(device: torch.device) -> BC:
         learner = BC(cfg, encoder, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
         if cfg.standardize_states:
             learner.network.set_state_statistics(*feature_statistics(data["states"]))
         return learner
 
-    return train_on_transitions(build, data, KEYS, sim, cfg, section="bc", kind="BC",
-                                identity=lambda: run_identity(cfg, encoder, data),
-                                checkpoint=checkpoint, validation=validation, stop_after=stop_after, progress=progress)
+    return train_on_transitions(
+        build,
+        data,
+        KEYS,
+        sim,
+        cfg,
+        section="bc",
+        kind="BC",
+        identity=lambda: run_identity(cfg, encoder, data),
+        checkpoint=checkpoint,
+        validation=validation,
+        stop_after=stop_after,
+        progress=progress,
+    )

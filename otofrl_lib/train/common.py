@@ -23,14 +23,12 @@ import dataclasses
 import functools
 import hashlib
 import inspect
-import os
 import pickle
-import tempfile
 import time
 import warnings
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -39,6 +37,7 @@ from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, SimConfig
 from otofrl_lib.evaluate import evaluate
+from otofrl_lib.io import atomic_path
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.rollout import replay_actions
 
@@ -72,10 +71,13 @@ def autocast(device: torch.device, precision: str):
     prediction meets an fp32 target, and type promotion makes the error fp32. On a CPU without bfloat16
     matrix instructions, 'bf16' is correct but slow, and a warning says so (once per caller)."""
     if precision == "bf16" and device.type == "cpu" and not cpu_multiplies_bf16():
-        warnings.warn("offline.precision = 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
-                      "bf16 matrices in a scalar loop here, much slower than 'fp32' (python -m otofrl_lib.bench "
-                      "train). A run resumes across precisions, so 'fp32' can take over an interrupted run.",
-                      RuntimeWarning, stacklevel=2)  # fmt: skip
+        warnings.warn(
+            "offline.precision = 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
+            "bf16 matrices in a scalar loop here, much slower than 'fp32' (python -m otofrl_lib.bench "
+            "train). A run resumes across precisions, so 'fp32' can take over an interrupted run.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
 
 
@@ -114,8 +116,10 @@ def restore_random_state(rng: np.random.Generator, state: dict) -> None:
     torch.set_rng_state(state["torch_cpu"])
     if "torch_cuda" in state:
         if not torch.cuda.is_available():
-            raise CheckpointError("the checkpoint holds CUDA generator states but no CUDA device is available: "
-                                  "resume it on a CUDA machine, or set the section's device to 'cuda' there")  # fmt: skip
+            raise CheckpointError(
+                "the checkpoint holds CUDA generator states but no CUDA device is available: "
+                "resume it on a CUDA machine, or set the section's device to 'cuda' there"
+            )
         torch.cuda.set_rng_state_all(state["torch_cuda"])
 
 
@@ -123,15 +127,18 @@ class NonFiniteError(FloatingPointError):
     """A loss or a gradient turned NaN or infinite: the run stops before its weights do."""
 
 
-def optimizer_step(opt: torch.optim.Optimizer, loss: torch.Tensor, what: str, update, *, clip: float | None = None,
-                   parameters=None) -> None:  # fmt: skip
+def optimizer_step(
+    opt: torch.optim.Optimizer, loss: torch.Tensor, what: str, update, *, clip: float | None = None, parameters=None
+) -> None:
     """One step of ``opt`` on ``loss`` (its gradient clipped to norm ``clip`` over ``parameters``, default the
     optimiser's), refused with a NonFiniteError naming ``what`` and ``update`` if the loss or the gradient
     is not finite: one NaN step would make every weight NaN, and every later action."""
     opt.zero_grad(set_to_none=True)
     if not torch.isfinite(loss.detach()).all():
-        raise NonFiniteError(f"{what} = {loss.detach().float().mean().item()} at update {update}: the run diverged "
-                             "(a learning rate too high?); stopping before the weights turn non-finite")  # fmt: skip
+        raise NonFiniteError(
+            f"{what} = {loss.detach().float().mean().item()} at update {update}: the run diverged "
+            "(a learning rate too high?); stopping before the weights turn non-finite"
+        )
     loss.backward()
     parameters = [p for g in opt.param_groups for p in g["params"]] if parameters is None else list(parameters)
     if clip is not None:
@@ -139,8 +146,10 @@ def optimizer_step(opt: torch.optim.Optimizer, loss: torch.Tensor, what: str, up
     else:
         norm = torch.nn.utils.get_total_norm([p.grad for p in parameters if p.grad is not None])
     if not torch.isfinite(norm):
-        raise NonFiniteError(f"the gradient of {what} at update {update} is not finite (norm {norm.item()}); "
-                             "stopping before the weights turn non-finite")  # fmt: skip
+        raise NonFiniteError(
+            f"the gradient of {what} at update {update} is not finite (norm {norm.item()}); "
+            "stopping before the weights turn non-finite"
+        )
     opt.step()
 
 
@@ -159,7 +168,8 @@ def non_finite_entries(state, prefix: str = "") -> list[str]:
 # seeds) and their dtypes. ``torch.load(weights_only=True)`` refuses every other global, so a file cannot
 # run code when it is read (checkpoints travel through git).
 _NUMPY_GLOBALS = [np._core.multiarray._reconstruct, np.ndarray, np.dtype] + [
-    cls for _, cls in inspect.getmembers(np.dtypes, inspect.isclass) if issubclass(cls, np.dtype)]  # fmt: skip
+    cls for _, cls in inspect.getmembers(np.dtypes, inspect.isclass) if issubclass(cls, np.dtype)
+]
 
 
 def load_state(path: Path, device: torch.device) -> dict:
@@ -174,21 +184,23 @@ def save_atomic(path: Path, state: dict) -> None:
     bad = non_finite_entries(state)
     if bad:
         raise NonFiniteError(f"not saving {path}: non-finite values in {', '.join(bad[:5])}")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save(state, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # Fields that say how long, how often or with what arithmetic a run goes, not what it trains.
-NOT_IDENTITY = ("updates", "transitions", "total_steps", "rl_episodes", "eval_every", "eval_episodes",
-                "checkpoint_every", "device", "precision", "implementation")  # fmt: skip
+NOT_IDENTITY = (
+    "updates",
+    "transitions",
+    "total_steps",
+    "rl_episodes",
+    "eval_every",
+    "eval_episodes",
+    "checkpoint_every",
+    "device",
+    "precision",
+    "implementation",
+)
 # Config fields added after checkpoints were written, each with the value that reproduces what those
 # files were trained with: a stored identity without the key reads as holding this value.
 IDENTITY_DEFAULTS = {"state_encoder": "flat", "reward_scale": 1.0}
@@ -215,8 +227,10 @@ def read_checkpoint(path: Path, wanted: dict, device: torch.device, kind: str, i
         lines = [line.strip() for line in str(err).splitlines() if line.strip()]
         refused = [line for line in lines if "GLOBAL" in line]  # torch names the global it would have called
         if refused:
-            raise CheckpointError(f"{path}: not a {kind} checkpoint of this project; it holds objects other than "
-                                  f"tensors and arrays, which are not unpickled ({refused[0][:200]})") from err
+            raise CheckpointError(
+                f"{path}: not a {kind} checkpoint of this project; it holds objects other than "
+                f"tensors and arrays, which are not unpickled ({refused[0][:200]})"
+            ) from err
         after = [i + 1 for i, line in enumerate(lines) if "WeightsUnpickler error" in line and i + 1 < len(lines)]
         reason = lines[after[0]] if after else lines[-1] if lines else type(err).__name__  # e.g. not a pickle at all
         raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({reason[:200]})") from err
@@ -224,12 +238,15 @@ def read_checkpoint(path: Path, wanted: dict, device: torch.device, kind: str, i
         raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({type(err).__name__}: {err})") from err
     bad = non_finite_entries(state)
     if bad:
-        raise CheckpointError(f"{path}: non-finite values in {', '.join(bad[:5])}; a diverged run's weights are not loaded")
+        raise CheckpointError(
+            f"{path}: non-finite values in {', '.join(bad[:5])}; a diverged run's weights are not loaded"
+        )
     if stored != wanted:
         diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
         details = ", ".join(f"{k}: checkpoint {stored.get(k)!r} vs config {wanted.get(k)!r}" for k in diff)
-        raise CheckpointError(f"{path} was written by another configuration ({details}); "
-                              "delete it or restore that configuration")  # fmt: skip
+        raise CheckpointError(
+            f"{path} was written by another configuration ({details}); delete it or restore that configuration"
+        )
     return state
 
 
@@ -302,9 +319,13 @@ CURVE_METRICS = ("success_rate", "collision_rate", "reward")
 CURVE_KEYS = ("step", "transitions", *CURVE_METRICS)
 # The curve's keys in histories written before ``validation_curve`` (the offline and online stages'
 # tracked checkpoints): offline pre-training recorded neither transitions nor collisions.
-_LEGACY_CURVE_KEYS = {"step": ("val_update", "val_iteration"), "transitions": ("val_transitions",),
-                      "success_rate": ("val_success", "val_success_rate"), "collision_rate": ("val_collision_rate",),
-                      "reward": ("val_reward",)}  # fmt: skip
+_LEGACY_CURVE_KEYS = {
+    "step": ("val_update", "val_iteration"),
+    "transitions": ("val_transitions",),
+    "success_rate": ("val_success", "val_success_rate"),
+    "collision_rate": ("val_collision_rate",),
+    "reward": ("val_reward",),
+}
 
 
 def validation_curve(unit: str) -> dict[str, list]:
@@ -316,8 +337,9 @@ def validation_curve(unit: str) -> dict[str, list]:
     return {"unit": unit} | {key: [] for key in CURVE_KEYS}
 
 
-def record_validation(curve: dict, policy: Policy, sim: SimConfig, validation: EvalConfig, step: int,
-                      transitions: int) -> dict:  # fmt: skip
+def record_validation(
+    curve: dict, policy: Policy, sim: SimConfig, validation: EvalConfig, step: int, transitions: int
+) -> dict:
     """Evaluate ``policy`` on the validation scenarios, append the point to ``curve``, return the summary."""
     summary = evaluate(policy, sim, validation, progress=False).summary
     for key, value in zip(CURVE_KEYS, (step, transitions, *(summary[k] for k in CURVE_METRICS))):
@@ -349,8 +371,11 @@ def episode_digest(episode: dict) -> str:
 def compact_episodes(episodes: list[dict]) -> dict[str, list]:
     """Recorded episodes as what rebuilds them: each one's scenario seed and actions, and a digest that
     proves the rebuild. About 1 MB for 10^5 transitions instead of ~30 MB."""
-    return {"seeds": [int(ep["seed"]) for ep in episodes], "actions": [ep["actions"] for ep in episodes],
-            "digests": [episode_digest(ep) for ep in episodes]}  # fmt: skip
+    return {
+        "seeds": [int(ep["seed"]) for ep in episodes],
+        "actions": [ep["actions"] for ep in episodes],
+        "digests": [episode_digest(ep) for ep in episodes],
+    }
 
 
 def expand_episodes(compact: dict[str, list], sim: SimConfig, path: Path) -> list[dict]:
@@ -359,21 +384,34 @@ def expand_episodes(compact: dict[str, list], sim: SimConfig, path: Path) -> lis
     episodes = replay_actions(seeds, compact["actions"], sim)
     differ = [seed for seed, ep, digest in zip(seeds, episodes, digests) if episode_digest(ep) != digest]
     if differ:
-        raise CheckpointError(f"{path}: the replay memory cannot be rebuilt: {len(differ)} of {len(seeds)} episodes "
-                              f"(scenario seeds {differ[:3]}) play differently than when the checkpoint was written, "
-                              "so the simulator or the sim config changed, or the checkpoint was written with "
-                              "numpy's SVML kernels on an AVX-512 CPU, before the simulator took its sin, cos, "
-                              "arctan2 and exp from the C library (otofrl_lib.sim.libm, docs/pipeline.md). Delete "
-                              "the checkpoint to start the run over")  # fmt: skip
+        raise CheckpointError(
+            f"{path}: the replay memory cannot be rebuilt: {len(differ)} of {len(seeds)} episodes "
+            f"(scenario seeds {differ[:3]}) play differently than when the checkpoint was written, "
+            "so the simulator or the sim config changed, or the checkpoint was written with "
+            "numpy's SVML kernels on an AVX-512 CPU, before the simulator took its sin, cos, "
+            "arctan2 and exp from the C library (otofrl_lib.sim.libm, docs/pipeline.md). Delete "
+            "the checkpoint to start the run over"
+        )
     return episodes
 
 
-def train_on_transitions(build: Callable[[torch.device], object], data: dict[str, np.ndarray], keys: tuple[str, ...],
-                         sim: SimConfig, cfg, *, section: str, kind: str, identity: Callable[[], dict],
-                         checkpoint: str | Path | None = None, validation: EvalConfig | None = None,
-                         stop_after: int | None = None, progress: bool = True) -> TrainingRun:  # fmt: skip
+def train_on_transitions(
+    build: Callable[[torch.device], object],
+    data: dict[str, np.ndarray],
+    keys: tuple[str, ...],
+    sim: SimConfig,
+    cfg,
+    *,
+    section: str,
+    kind: str,
+    identity: Callable[[], dict],
+    checkpoint: str | Path | None = None,
+    validation: EvalConfig | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> TrainingRun:
     """``cfg.updates`` updates of the learner ``build(device)`` makes, on mini-batches of ``cfg.batch_size``
-    drawn uniformly from ``data``'s ``keys`` (``train.cql.transitions``): the loop of CQL, IQL and BC.
+    drawn uniformly from ``data``'s ``keys`` (``data.transitions.flat_transitions``): the loop of CQL, IQL and BC.
 
     The learner has ``updates``, ``update(batch) -> dict of floats`` (appended to the history),
     ``policy()``, ``state_dict()`` and ``load_state_dict()``. Initialisation and every draw happen
@@ -386,7 +424,7 @@ def train_on_transitions(build: Callable[[torch.device], object], data: dict[str
     """
     missing = [k for k in keys if k not in data]
     if missing:
-        raise KeyError(f"{kind} data lacks {missing}; build it with train.cql.transitions(episodes)")
+        raise KeyError(f"{kind} data lacks {missing}; build it with data.transitions.flat_transitions(episodes)")
     device = resolve_device(cfg.device, section)
     resume = Checkpointer(checkpoint, identity(), kind)
     n_data = len(data[keys[0]])
@@ -401,8 +439,14 @@ def train_on_transitions(build: Callable[[torch.device], object], data: dict[str
             history, clock = state["history"], TrainClock(state["seconds"])
 
         end = cfg.updates if stop_after is None else min(cfg.updates, stop_after)
-        for _ in tqdm(range(learner.updates, end), initial=learner.updates, total=end, desc=kind,
-                      disable=not progress, leave=False):  # fmt: skip
+        for _ in tqdm(
+            range(learner.updates, end),
+            initial=learner.updates,
+            total=end,
+            desc=kind,
+            disable=not progress,
+            leave=False,
+        ):
             with clock.running():
                 pick = rng.integers(n_data, size=cfg.batch_size)
                 for key, value in learner.update(to_tensors({k: data[k][pick] for k in keys}, device)).items():
@@ -410,6 +454,11 @@ def train_on_transitions(build: Callable[[torch.device], object], data: dict[str
                 if validation is not None and (learner.updates % cfg.eval_every == 0 or learner.updates == cfg.updates):
                     record_validation(history["validation"], learner.policy(), sim, validation, learner.updates, n_data)
             if learner.updates % cfg.checkpoint_every == 0 or learner.updates == end:
-                resume.save(rng, learner=learner.state_dict(), history=history, seconds=clock.seconds,
-                            config=dataclasses.asdict(cfg))
+                resume.save(
+                    rng,
+                    learner=learner.state_dict(),
+                    history=history,
+                    seconds=clock.seconds,
+                    config=dataclasses.asdict(cfg),
+                )
     return TrainingRun(learner, history, clock.seconds, n_data)

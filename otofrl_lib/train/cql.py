@@ -12,8 +12,9 @@ dataset does not contain and up on those it does. ``lagrange`` replaces the fixe
 a dual variable that keeps the penalty near ``target_action_gap``. The Bellman target is
 c r + gamma (1 - terminated) min_i Q'_i(s', a'), a' ~ pi(s') (the authors' deterministic
 backup, no entropy term; c = ``reward_scale``, 1 but in the benchmark's variant that scales the
-sparse rewards so that the penalty weight tuned on locomotion fits, as CORL does on antmaze). The first ``bc_updates`` actor updates clone the dataset actions
-(the authors' policy_eval_start), the rest maximise min_i Q - temperature * log pi.
+sparse rewards so that the penalty weight tuned on locomotion fits, as CORL does on antmaze). The first
+``bc_updates`` actor updates clone the dataset actions (the authors' policy_eval_start), the rest maximise
+min_i Q - temperature * log pi.
 
 Given a ``checkpoint`` file, training checkpoints every ``checkpoint_every`` updates (networks,
 optimisers, temperatures, random states, history) and resumes from there.
@@ -29,40 +30,12 @@ import numpy as np
 import torch
 
 from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
-from otofrl_lib.models.cql import TanhGaussianActor, TwinQ
+from otofrl_lib.data.transitions import TRANSITION_KEYS
+from otofrl_lib.models.cql import TanhGaussianActor
+from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.models.standardize import feature_statistics
-from otofrl_lib.policies.base import Policy
+from otofrl_lib.policies.actor import ActorPolicy
 from otofrl_lib.train.common import TrainingRun, optimizer_step, resume_identity, train_on_transitions
-
-KEYS = ("states", "actions", "rewards", "next_states", "terminated")
-
-
-def transitions(episodes: list[dict]) -> dict[str, np.ndarray]:
-    """Every (s, a, r, s', terminated) of the episodes, states flattened: [T_total, N * 13] etc."""
-    def flat(obs):
-        return obs.reshape(len(obs), -1)
-
-    return {
-        "states": np.concatenate([flat(ep["observations"][:-1]) for ep in episodes]).astype(np.float32),
-        "actions": np.concatenate([ep["actions"] for ep in episodes]).astype(np.float32),
-        "rewards": np.concatenate([ep["rewards"] for ep in episodes]).astype(np.float32),
-        "next_states": np.concatenate([flat(ep["observations"][1:]) for ep in episodes]).astype(np.float32),
-        # Truncation at the time limit is not an end of the MDP: only terminations stop the backup.
-        "terminated": np.concatenate([ep["terminations"] for ep in episodes]).astype(np.float32),
-    }
-
-
-class ActorPolicy(Policy):
-    """A Markov actor as a batched policy: the mode of pi(. | s_t), s_t the flattened joint state."""
-
-    def __init__(self, actor: TanhGaussianActor, name: str = "CQL"):
-        self.actor, self.name = actor, name
-        self.device = next(actor.parameters()).device
-
-    @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:  # [B, N, 13] -> [B, 2]
-        states = torch.as_tensor(obs.reshape(len(obs), -1), dtype=torch.float32, device=self.device)
-        return self.actor(states).mode().cpu().numpy()
 
 
 class CQL:
@@ -97,7 +70,9 @@ class CQL:
         """Q(s, a) - log pi(a | s'') for n draws a ~ pi(. | s''), s'' = ``actions_from``: [2, B, n]."""
         n = self.cfg.cql_samples
         with torch.no_grad():  # the penalty trains the critics only
-            actions, log_prob = self.actor(actions_from.repeat_interleave(n, 0)).rsample_with_log_prob()  # [Bn, A], [Bn]
+            actions, log_prob = self.actor(
+                actions_from.repeat_interleave(n, 0)
+            ).rsample_with_log_prob()  # [Bn, A], [Bn]
         q = self.critic(states.repeat_interleave(n, 0), actions)  # [2, B n]
         return (q - log_prob).view(2, -1, n)
 
@@ -147,9 +122,14 @@ class CQL:
             for p, p_target in zip(self.critic.parameters(), self.target.parameters()):
                 p_target.lerp_(p, cfg.tau)
         self.updates += 1
-        return {"critic_loss": float(bellman.detach()), "penalty": float(penalty.detach().mean()),
-                "actor_loss": float(actor_loss.detach()), "q_data": float(q_data.detach().mean()),
-                "alpha": float(self.alpha().detach()), "temperature": float(temperature)}  # fmt: skip
+        return {
+            "critic_loss": float(bellman.detach()),
+            "penalty": float(penalty.detach().mean()),
+            "actor_loss": float(actor_loss.detach()),
+            "q_data": float(q_data.detach().mean()),
+            "alpha": float(self.alpha().detach()),
+            "temperature": float(temperature),
+        }
 
     def policy(self, name: str = "CQL") -> ActorPolicy:
         return ActorPolicy(self.actor, name)
@@ -159,8 +139,11 @@ class CQL:
     def state_dict(self) -> dict:
         """Everything an update reads or changes."""
         state = {name: getattr(self, name).state_dict() for name in self._MODULES}
-        return state | {"log_temperature": self.log_temperature.detach().clone(),
-                        "log_alpha": self.log_alpha.detach().clone(), "updates": self.updates}  # fmt: skip
+        return state | {
+            "log_temperature": self.log_temperature.detach().clone(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "updates": self.updates,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         for name in self._MODULES:
@@ -173,21 +156,41 @@ class CQL:
 
 def run_identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:
     """The config a resumed run must share, with the data's size and widths."""
-    return resume_identity(cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1],
-                           act_dim=data["actions"].shape[1])  # fmt: skip
+    return resume_identity(
+        cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1], act_dim=data["actions"].shape[1]
+    )
 
 
-def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, *, checkpoint: str | Path | None = None,
-              validation: EvalConfig | None = None, stop_after: int | None = None,
-              progress: bool = True) -> TrainingRun:  # fmt: skip
+def train_cql(
+    data: dict[str, np.ndarray],
+    sim: SimConfig,
+    cfg: CQLConfig,
+    *,
+    checkpoint: str | Path | None = None,
+    validation: EvalConfig | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> TrainingRun:
     """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data`` (``transitions``), in
     ``common.train_on_transitions``'s loop (checkpoint, resume, validation curve, clock)."""
+
     def build(device: torch.device) -> CQL:
         learner = CQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
         if cfg.standardize_states:
             learner.set_state_statistics(*feature_statistics(data["states"]))
         return learner
 
-    return train_on_transitions(build, data, KEYS, sim, cfg, section="cql", kind="CQL",
-                                identity=lambda: run_identity(cfg, data),
-                                checkpoint=checkpoint, validation=validation, stop_after=stop_after, progress=progress)
+    return train_on_transitions(
+        build,
+        data,
+        TRANSITION_KEYS,
+        sim,
+        cfg,
+        section="cql",
+        kind="CQL",
+        identity=lambda: run_identity(cfg, data),
+        checkpoint=checkpoint,
+        validation=validation,
+        stop_after=stop_after,
+        progress=progress,
+    )

@@ -36,10 +36,12 @@ import numpy as np
 import torch
 
 from otofrl_lib.config import EvalConfig, IQLConfig, SimConfig
-from otofrl_lib.models.iql import GaussianActor, TwinQ, ValueNet
+from otofrl_lib.data.transitions import TRANSITION_KEYS
+from otofrl_lib.models.critics import TwinQ
+from otofrl_lib.models.iql import GaussianActor, ValueNet
 from otofrl_lib.models.standardize import feature_statistics
+from otofrl_lib.policies.actor import ActorPolicy
 from otofrl_lib.train.common import TrainingRun, optimizer_step, resume_identity, train_on_transitions
-from otofrl_lib.train.cql import KEYS, ActorPolicy
 
 
 def expectile_loss(u: torch.Tensor, expectile: float) -> torch.Tensor:  # [B] -> []
@@ -108,10 +110,16 @@ class IQL:
         optimizer_step(self.actor_opt, actor_loss, "IQL's actor loss", update)
         self.actor_schedule.step()
         self.updates += 1
-        return {"value_loss": float(value_loss.detach()), "critic_loss": float(critic_loss.detach()),
-                "actor_loss": float(actor_loss.detach()), "advantage": float(advantage.detach().mean()),
-                "weight": float(weights.mean()), "value": float(value.detach().mean()),
-                "q_data": float(q_data.detach().mean()), "actor_lr": float(actor_lr)}  # fmt: skip
+        return {
+            "value_loss": float(value_loss.detach()),
+            "critic_loss": float(critic_loss.detach()),
+            "actor_loss": float(actor_loss.detach()),
+            "advantage": float(advantage.detach().mean()),
+            "weight": float(weights.mean()),
+            "value": float(value.detach().mean()),
+            "q_data": float(q_data.detach().mean()),
+            "actor_lr": float(actor_lr),
+        }
 
     def policy(self, name: str = "IQL") -> MeanPolicy:
         return MeanPolicy(self.actor, name)
@@ -131,21 +139,46 @@ class IQL:
 def run_identity(cfg: IQLConfig, data: dict[str, np.ndarray]) -> dict:
     """The config a resumed run must share, with the data's size and widths. Unlike CQL's, it holds
     ``updates``: the actor's cosine schedule spans them, so a run of another length takes other steps."""
-    return resume_identity(cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1],
-                           act_dim=data["actions"].shape[1], updates=cfg.updates)  # fmt: skip
+    return resume_identity(
+        cfg,
+        transitions=len(data["states"]),
+        state_dim=data["states"].shape[1],
+        act_dim=data["actions"].shape[1],
+        updates=cfg.updates,
+    )
 
 
-def train_iql(data: dict[str, np.ndarray], sim: SimConfig, cfg: IQLConfig, *, checkpoint: str | Path | None = None,
-              validation: EvalConfig | None = None, stop_after: int | None = None,
-              progress: bool = True) -> TrainingRun:  # fmt: skip
-    """``cfg.updates`` IQL updates on mini-batches drawn uniformly from ``data`` (``train.cql.transitions``), in
-    ``common.train_on_transitions``'s loop (checkpoint, resume, validation curve, clock)."""
+def train_iql(
+    data: dict[str, np.ndarray],
+    sim: SimConfig,
+    cfg: IQLConfig,
+    *,
+    checkpoint: str | Path | None = None,
+    validation: EvalConfig | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> TrainingRun:
+    """``cfg.updates`` IQL updates on mini-batches drawn uniformly from ``data``
+    (``data.transitions.flat_transitions``), in ``common.train_on_transitions``'s loop (checkpoint, resume,
+    validation curve, clock)."""
+
     def build(device: torch.device) -> IQL:
         learner = IQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
         if cfg.standardize_states:
             learner.set_state_statistics(*feature_statistics(data["states"]))
         return learner
 
-    return train_on_transitions(build, data, KEYS, sim, cfg, section="iql", kind="IQL",
-                                identity=lambda: run_identity(cfg, data),
-                                checkpoint=checkpoint, validation=validation, stop_after=stop_after, progress=progress)
+    return train_on_transitions(
+        build,
+        data,
+        TRANSITION_KEYS,
+        sim,
+        cfg,
+        section="iql",
+        kind="IQL",
+        identity=lambda: run_identity(cfg, data),
+        checkpoint=checkpoint,
+        validation=validation,
+        stop_after=stop_after,
+        progress=progress,
+    )

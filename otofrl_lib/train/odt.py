@@ -30,10 +30,18 @@ from otofrl_lib.models.odt import OnlineDecisionTransformer, odt_losses, tempera
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.train.common import (Checkpointer, TrainClock, autocast, make_optimizer, optimizer_step, resolve_device,
-                                     resume_identity, seeded, to_tensors)
+from otofrl_lib.train.common import (
+    Checkpointer,
+    TrainClock,
+    autocast,
+    make_optimizer,
+    optimizer_step,
+    resolve_device,
+    resume_identity,
+    seeded,
+    to_tensors,
+)
 from otofrl_lib.train.online import Learner, OnlineRun, finetune
-
 
 # The online settings ODT's pre-training reads: the temperature's start and step size, the exploration seed.
 ODT_PRETRAINING_KEYS = ("odt_init_temperature", "odt_temperature_learning_rate", "seed")
@@ -41,24 +49,45 @@ ODT_PRETRAINING_KEYS = ("odt_init_temperature", "odt_temperature_learning_rate",
 
 def build_odt(off: OfflineConfig, on: OnlineConfig, sim: SimConfig) -> OnlineDecisionTransformer:
     """The ODT with the DT baseline's trunk sizes."""
-    return OnlineDecisionTransformer(DTConfig(n_humans=sim.n_humans, hidden=off.hidden, n_layers=off.dt_layers,
-                                              n_heads=off.dt_heads, context=off.context, max_timestep=sim.max_steps + 1,
-                                              dropout=off.dropout, v_max=sim.v_max,
-                                              implementation=off.implementation),
-                                     init_temperature=on.odt_init_temperature)  # fmt: skip
+    return OnlineDecisionTransformer(
+        DTConfig(
+            n_humans=sim.n_humans,
+            hidden=off.hidden,
+            n_layers=off.dt_layers,
+            n_heads=off.dt_heads,
+            context=off.context,
+            max_timestep=sim.max_steps + 1,
+            dropout=off.dropout,
+            v_max=sim.v_max,
+            implementation=off.implementation,
+        ),
+        init_temperature=on.odt_init_temperature,
+    )
 
 
 class OdtLearner(Learner):
     """One ODT: its policy optimiser (LAMB) and temperature optimiser (Adam), and its two policies."""
 
-    def __init__(self, model: OnlineDecisionTransformer, off: OfflineConfig, on: OnlineConfig, *,
-                 learning_rate: float, warmup_updates: int, eval_target: float, max_steps: int,
-                 name: str = "ODT"):  # fmt: skip
+    def __init__(
+        self,
+        model: OnlineDecisionTransformer,
+        off: OfflineConfig,
+        on: OnlineConfig,
+        *,
+        learning_rate: float,
+        warmup_updates: int,
+        eval_target: float,
+        max_steps: int,
+        name: str = "ODT",
+    ):
         self.model, self.off, self.on, self.name = model, off, on, name
         self.eval_target, self.max_steps = eval_target, max_steps
-        self.opt, self.sched = make_optimizer(model.policy_parameters(), learning_rate, off.weight_decay, warmup_updates)
-        self.temperature_opt = torch.optim.Adam([model.log_temperature], lr=on.odt_temperature_learning_rate,
-                                                betas=(0.9, 0.999))  # fmt: skip
+        self.opt, self.sched = make_optimizer(
+            model.policy_parameters(), learning_rate, off.weight_decay, warmup_updates
+        )
+        self.temperature_opt = torch.optim.Adam(
+            [model.log_temperature], lr=on.odt_temperature_learning_rate, betas=(0.9, 0.999)
+        )
         self.device = next(model.parameters()).device
         # Exploration draws from its own generator, so they do not shift dropout's stream.
         self.generator = torch.Generator(device=self.device).manual_seed(on.seed)
@@ -69,33 +98,56 @@ class OdtLearner(Learner):
         with autocast(self.device, self.off.precision):
             losses = odt_losses(self.model, to_tensors(windows, self.device))
         update = self.sched.last_epoch + 1
-        optimizer_step(self.opt, losses["loss"], "ODT's policy loss", update, clip=self.off.grad_clip,
-                       parameters=self.model.policy_parameters())  # fmt: skip
+        optimizer_step(
+            self.opt,
+            losses["loss"],
+            "ODT's policy loss",
+            update,
+            clip=self.off.grad_clip,
+            parameters=self.model.policy_parameters(),
+        )
         self.sched.step()
-        optimizer_step(self.temperature_opt, temperature_loss(self.model, losses["entropy"]), "ODT's temperature loss",
-                       update)  # fmt: skip
-        return {"odt_nll": float(losses["nll"].detach()), "odt_entropy": float(losses["entropy"].detach()),
-                "odt_temperature": float(self.model.temperature().detach())}  # fmt: skip
+        optimizer_step(
+            self.temperature_opt, temperature_loss(self.model, losses["entropy"]), "ODT's temperature loss", update
+        )
+        return {
+            "odt_nll": float(losses["nll"].detach()),
+            "odt_entropy": float(losses["entropy"].detach()),
+            "odt_temperature": float(self.model.temperature().detach()),
+        }
 
     def explorer(self) -> Policy:
-        return DecisionTransformerPolicy(self.model, max_steps=self.max_steps, gamma=self.off.gamma,
-                                         target_return=self.on.odt_online_target_scale * self.eval_target,
-                                         generator=self.generator, name=self.name)  # fmt: skip
+        return DecisionTransformerPolicy(
+            self.model,
+            max_steps=self.max_steps,
+            gamma=self.off.gamma,
+            target_return=self.on.odt_online_target_scale * self.eval_target,
+            generator=self.generator,
+            name=self.name,
+        )
 
     def evaluator(self) -> Policy:
-        return DecisionTransformerPolicy(self.model, max_steps=self.max_steps, gamma=self.off.gamma,
-                                         target_return=self.eval_target, name=self.name)  # fmt: skip
+        return DecisionTransformerPolicy(
+            self.model, max_steps=self.max_steps, gamma=self.off.gamma, target_return=self.eval_target, name=self.name
+        )
 
     def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
-        steps = [self.update(replay.sample(self.on.batch_size, rng)[0]) for _ in range(self.on.dt_updates_per_iteration)]
+        steps = [
+            self.update(replay.sample(self.on.batch_size, rng)[0]) for _ in range(self.on.dt_updates_per_iteration)
+        ]
         return {key: float(np.mean([s[key] for s in steps])) for key in steps[0]}
 
     def state_dict(self) -> dict:
         return {"odt": self.model.state_dict(), "eval_target": self.eval_target}
 
     def training_state(self) -> dict:
-        return {"odt": self.model.state_dict(), "opt": self.opt.state_dict(), "sched": self.sched.state_dict(),
-                "temperature_opt": self.temperature_opt.state_dict(), "generator": self.generator.get_state()}  # fmt: skip
+        return {
+            "odt": self.model.state_dict(),
+            "opt": self.opt.state_dict(),
+            "sched": self.sched.state_dict(),
+            "temperature_opt": self.temperature_opt.state_dict(),
+            "generator": self.generator.get_state(),
+        }
 
     def load_training_state(self, state: dict) -> None:
         self.model.load_state_dict(state["odt"])  # in place: the optimisers hold these very tensors
@@ -105,9 +157,17 @@ class OdtLearner(Learner):
         self.generator.set_state(state["generator"])
 
 
-def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig, on: OnlineConfig, *,
-                 eval_target: float, checkpoint: str | Path | None = None, stop_after: int | None = None,
-                 progress: bool = True) -> tuple[OdtLearner, dict[str, list], float | None]:  # fmt: skip
+def pretrain_odt(
+    windows: TrajectoryWindows,
+    sim: SimConfig,
+    off: OfflineConfig,
+    on: OnlineConfig,
+    *,
+    eval_target: float,
+    checkpoint: str | Path | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> tuple[OdtLearner, dict[str, list], float | None]:
     """ODT on D_p with the DT's offline budget; returns the learner (its optimisers carry on online),
     the curves (a value per update: losses and temperature) and the loop's wall seconds over every
     resumed part.
@@ -117,17 +177,31 @@ def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
     goes on from there (a checkpoint of another config is refused, naming the keys).
     ``stop_after``: end after that many updates in total, as an interruption would.
     """
-    identity = resume_identity(off, method="ODT", eval_target=eval_target, n_episodes=len(windows.lengths),
-                               n_humans=sim.n_humans, max_steps=sim.max_steps, v_max=sim.v_max,
-                               **{f"online.{key}": getattr(on, key) for key in ODT_PRETRAINING_KEYS})  # fmt: skip
+    identity = resume_identity(
+        off,
+        method="ODT",
+        eval_target=eval_target,
+        n_episodes=len(windows.lengths),
+        n_humans=sim.n_humans,
+        max_steps=sim.max_steps,
+        v_max=sim.v_max,
+        **{f"online.{key}": getattr(on, key) for key in ODT_PRETRAINING_KEYS},
+    )
     resume = Checkpointer(checkpoint, identity, "ODT pre-training")
     device = resolve_device(off.device, "offline")
     with seeded(off.seed, device):
         model = build_odt(off, on, sim)
         model.set_state_statistics(*windows.state_statistics())
         model.to(device)
-        learner = OdtLearner(model, off, on, learning_rate=off.learning_rate, warmup_updates=off.warmup_updates,
-                             eval_target=eval_target, max_steps=sim.max_steps)  # fmt: skip
+        learner = OdtLearner(
+            model,
+            off,
+            on,
+            learning_rate=off.learning_rate,
+            warmup_updates=off.warmup_updates,
+            eval_target=eval_target,
+            max_steps=sim.max_steps,
+        )
         rng = np.random.default_rng(off.seed)
         history: dict[str, list] = {}
         done, clock = 0, TrainClock()
@@ -138,14 +212,21 @@ def pretrain_odt(windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
             # Files written before the clock timed each update alone, in "update_seconds".
             clock = TrainClock(state["seconds"] if "seconds" in state else sum(history.pop("update_seconds")))
         end = off.updates if stop_after is None else min(off.updates, stop_after)
-        for update in tqdm(range(done + 1, end + 1), initial=done, total=end, desc="ODT pre-training",
-                           disable=not progress, leave=False):  # fmt: skip
+        for update in tqdm(
+            range(done + 1, end + 1),
+            initial=done,
+            total=end,
+            desc="ODT pre-training",
+            disable=not progress,
+            leave=False,
+        ):
             with clock.running():
                 for key, value in learner.update(windows.sample(off.batch_size, rng)).items():
                     history.setdefault(key, []).append(value)
             if update % off.checkpoint_every == 0 or update == end:
-                resume.save(rng, learner=learner.training_state(), history=history, update=update,
-                            seconds=clock.seconds)
+                resume.save(
+                    rng, learner=learner.training_state(), history=history, update=update, seconds=clock.seconds
+                )
     model.eval()
     return learner, history, clock.seconds
 
@@ -164,15 +245,25 @@ def odt_replay(episodes: list[dict], on: OnlineConfig, context: int, gamma: floa
     return HybridReplay(None, buffer, 1.0, PriorityWeights(0.0, 0.0, 0.0))
 
 
-def pretrain_and_finetune_odt(windows: TrajectoryWindows, episodes: list[dict], sim: SimConfig, off: OfflineConfig,
-                              on: OnlineConfig, *, eval_target: float, pretrain_checkpoint: str | Path | None = None,
-                              checkpoint: str | Path | None = None, validation: EvalConfig | None = None,
-                              progress: bool = True) -> tuple[OnlineRun, dict[str, list], float | None]:  # fmt: skip
+def pretrain_and_finetune_odt(
+    windows: TrajectoryWindows,
+    episodes: list[dict],
+    sim: SimConfig,
+    off: OfflineConfig,
+    on: OnlineConfig,
+    *,
+    eval_target: float,
+    pretrain_checkpoint: str | Path | None = None,
+    checkpoint: str | Path | None = None,
+    validation: EvalConfig | None = None,
+    progress: bool = True,
+) -> tuple[OnlineRun, dict[str, list], float | None]:
     """The ODT baseline whole: ``pretrain_odt`` on ``windows``, then ``finetune`` on its replay of the best
     of ``episodes`` (D_p's, the windows' episodes); returns the online run, the pre-training's curves and
     its seconds. Each phase checkpoints to and resumes from its own file."""
-    learner, pretrain_history, pretrain_seconds = pretrain_odt(windows, sim, off, on, eval_target=eval_target,
-                                                               checkpoint=pretrain_checkpoint, progress=progress)  # fmt: skip
+    learner, pretrain_history, pretrain_seconds = pretrain_odt(
+        windows, sim, off, on, eval_target=eval_target, checkpoint=pretrain_checkpoint, progress=progress
+    )
     replay = odt_replay(episodes, on, off.context, off.gamma, sim.max_steps + 1)
     run = finetune(learner, replay, sim, on, validation=validation, checkpoint=checkpoint, progress=progress)
     return run, pretrain_history, pretrain_seconds

@@ -23,22 +23,52 @@ from otofrl_lib.data.windows import TrajectoryWindows
 from otofrl_lib.models.dt import DecisionTransformer, DTConfig, masked_action_mse
 from otofrl_lib.models.rtgp import RTGP, RTGPConfig, masked_mse
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
-from otofrl_lib.train.common import (CheckpointError, Checkpointer, TrainClock, autocast, make_optimizer,
-                                     optimizer_step, record_validation, resolve_device, resume_identity, seeded,
-                                     to_tensors, validation_curve, with_validation_curve)
+from otofrl_lib.train.common import (
+    Checkpointer,
+    CheckpointError,
+    TrainClock,
+    autocast,
+    make_optimizer,
+    optimizer_step,
+    record_validation,
+    resolve_device,
+    resume_identity,
+    seeded,
+    to_tensors,
+    validation_curve,
+    with_validation_curve,
+)
 
 CHECKPOINT = "offline.pt"
 
 
 def build_models(cfg: OfflineConfig, sim: SimConfig) -> tuple[DecisionTransformer, RTGP]:
     max_timestep = sim.max_steps + 1
-    dt = DecisionTransformer(DTConfig(n_humans=sim.n_humans, hidden=cfg.hidden, n_layers=cfg.dt_layers,
-                                      n_heads=cfg.dt_heads, context=cfg.context, max_timestep=max_timestep,
-                                      dropout=cfg.dropout, v_max=sim.v_max,
-                                      implementation=cfg.implementation, state_encoder=cfg.state_encoder))  # fmt: skip
-    rtgp = RTGP(RTGPConfig(n_humans=sim.n_humans, hidden=cfg.hidden, n_heads=cfg.rtgp_heads,
-                           max_timestep=max_timestep, dropout=cfg.dropout, context=cfg.context,
-                           implementation=cfg.implementation))  # fmt: skip
+    dt = DecisionTransformer(
+        DTConfig(
+            n_humans=sim.n_humans,
+            hidden=cfg.hidden,
+            n_layers=cfg.dt_layers,
+            n_heads=cfg.dt_heads,
+            context=cfg.context,
+            max_timestep=max_timestep,
+            dropout=cfg.dropout,
+            v_max=sim.v_max,
+            implementation=cfg.implementation,
+            state_encoder=cfg.state_encoder,
+        )
+    )
+    rtgp = RTGP(
+        RTGPConfig(
+            n_humans=sim.n_humans,
+            hidden=cfg.hidden,
+            n_heads=cfg.rtgp_heads,
+            max_timestep=max_timestep,
+            dropout=cfg.dropout,
+            context=cfg.context,
+            implementation=cfg.implementation,
+        )
+    )
     return dt, rtgp
 
 
@@ -139,12 +169,25 @@ def pretrain(
         dt.set_state_statistics(*windows.state_statistics())
         dt.to(device), rtgp.to(device)
         dt_opt, dt_sched = make_optimizer(dt.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates)
-        rtgp_opt, rtgp_sched = make_optimizer(rtgp.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates)
-        parts = {"dt": dt, "rtgp": rtgp, "dt_opt": dt_opt, "rtgp_opt": rtgp_opt, "dt_sched": dt_sched,
-                 "rtgp_sched": rtgp_sched}  # fmt: skip
+        rtgp_opt, rtgp_sched = make_optimizer(
+            rtgp.parameters(), cfg.learning_rate, cfg.weight_decay, cfg.warmup_updates
+        )
+        parts = {
+            "dt": dt,
+            "rtgp": rtgp,
+            "dt_opt": dt_opt,
+            "rtgp_opt": rtgp_opt,
+            "dt_sched": dt_sched,
+            "rtgp_sched": rtgp_sched,
+        }
         rng = np.random.default_rng(cfg.seed)
-        run = OfflineRun(dt, rtgp, target_return(windows, cfg.target_return_quantile), windows.n_transitions,
-                         {"update": [], "dt_loss": [], "rtgp_loss": [], "validation": validation_curve("update")})
+        run = OfflineRun(
+            dt,
+            rtgp,
+            target_return(windows, cfg.target_return_quantile),
+            windows.n_transitions,
+            {"update": [], "dt_loss": [], "rtgp_loss": [], "validation": validation_curve("update")},
+        )
         state = resume.load(rng)
         if state is not None:
             for name, part in parts.items():
@@ -162,23 +205,33 @@ def pretrain(
                 with autocast(device, cfg.precision):
                     losses = dt_loss(dt, batch), rtgp_loss(rtgp, batch)
                 dt_value = apply_update(dt, dt_opt, dt_sched, losses[0], cfg.grad_clip, "the DT's loss (eq. 16)")
-                rtgp_value = apply_update(rtgp, rtgp_opt, rtgp_sched, losses[1], cfg.grad_clip, "the RTGP's loss (eq. 15)")
+                rtgp_value = apply_update(
+                    rtgp, rtgp_opt, rtgp_sched, losses[1], cfg.grad_clip, "the RTGP's loss (eq. 15)"
+                )
                 run.update += 1
                 run.history["update"].append(run.update)
                 run.history["dt_loss"].append(dt_value)
                 run.history["rtgp_loss"].append(rtgp_value)
                 bar.update(1)
                 if validation is not None and (run.update % cfg.eval_every == 0 or run.update == cfg.updates):
-                    policy = DecisionTransformerPolicy(dt, max_steps=sim.max_steps, gamma=cfg.gamma,
-                                                       target_return=run.target_return)  # fmt: skip
-                    summary = record_validation(run.history["validation"], policy, sim, validation, run.update,
-                                                run.transitions_consumed)  # fmt: skip
+                    policy = DecisionTransformerPolicy(
+                        dt, max_steps=sim.max_steps, gamma=cfg.gamma, target_return=run.target_return
+                    )
+                    summary = record_validation(
+                        run.history["validation"], policy, sim, validation, run.update, run.transitions_consumed
+                    )
                     bar.set_postfix(val_success=summary["success_rate"])
             run.seconds = clock.seconds
             if run.update % cfg.checkpoint_every == 0 or run.update == end:
-                resume.save(rng, **{name: part.state_dict() for name, part in parts.items()}, history=run.history,
-                            update=run.update, seconds=run.seconds, config=dataclasses.asdict(cfg),
-                            target_return=run.target_return)  # fmt: skip
+                resume.save(
+                    rng,
+                    **{name: part.state_dict() for name, part in parts.items()},
+                    history=run.history,
+                    update=run.update,
+                    seconds=run.seconds,
+                    config=dataclasses.asdict(cfg),
+                    target_return=run.target_return,
+                )
         bar.close()
     dt.eval(), rtgp.eval()
     return run
@@ -196,8 +249,10 @@ def load_pretrained(run_dir: str | Path, cfg: OfflineConfig, sim: SimConfig) -> 
     device = resolve_device(cfg.device, "offline")
     state = checkpointer(run_dir, cfg, sim, device).read()
     if state["update"] != cfg.updates:
-        raise CheckpointError(f"{path} holds {state['update']} of offline.updates = {cfg.updates} updates: "
-                              "pre-training did not finish; rerun the offline stage to resume it")  # fmt: skip
+        raise CheckpointError(
+            f"{path} holds {state['update']} of offline.updates = {cfg.updates} updates: "
+            "pre-training did not finish; rerun the offline stage to resume it"
+        )
     dt, rtgp = build_models(cfg, sim)
     dt.load_state_dict(state["dt"]), rtgp.load_state_dict(state["rtgp"])
     return dt.to(device).eval(), rtgp.to(device).eval(), float(state["target_return"])

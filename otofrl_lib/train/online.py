@@ -21,8 +21,8 @@ OTOFRL's learner (``OtofrlLearner``):
 
 from __future__ import annotations
 
-import dataclasses
 import copy
+import dataclasses
 import hashlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -41,9 +41,20 @@ from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
-from otofrl_lib.train.common import (Checkpointer, TrainClock, autocast, compact_episodes, expand_episodes,
-                                     make_optimizer, record_validation, resume_identity, seeded,
-                                     to_tensors, validation_curve, with_validation_curve)
+from otofrl_lib.train.common import (
+    Checkpointer,
+    TrainClock,
+    autocast,
+    compact_episodes,
+    expand_episodes,
+    make_optimizer,
+    record_validation,
+    resume_identity,
+    seeded,
+    to_tensors,
+    validation_curve,
+    with_validation_curve,
+)
 from otofrl_lib.train.offline import apply_update, dt_loss
 
 
@@ -98,23 +109,35 @@ def last_step_error(rtgp: RTGP, b: dict[str, torch.Tensor]) -> torch.Tensor:
 class OtofrlLearner(Learner):
     """The pre-trained DT and RTGP, fine-tuned on two timescales (module docstring)."""
 
-    def __init__(self, dt: DecisionTransformer, rtgp: RTGP, cfg: OnlineConfig, offline: OfflineConfig,
-                 *, target_return: float, max_steps: int, name: str = "OTOFRL"):  # fmt: skip
+    def __init__(
+        self,
+        dt: DecisionTransformer,
+        rtgp: RTGP,
+        cfg: OnlineConfig,
+        offline: OfflineConfig,
+        *,
+        target_return: float,
+        max_steps: int,
+        name: str = "OTOFRL",
+    ):
         self.dt, self.rtgp, self.cfg, self.name = dt, rtgp, cfg, name
         self.gamma, self.clip, self.precision = offline.gamma, offline.grad_clip, offline.precision
         self.target_return, self.max_steps = target_return, max_steps
         self.device = next(dt.parameters()).device
         # No warm-up online: the models arrive trained, at the step sizes of their timescales.
         self.dt_opt, self.dt_sched = make_optimizer(dt.parameters(), cfg.dt_learning_rate, offline.weight_decay, 0)
-        self.rtgp_opt, self.rtgp_sched = make_optimizer(rtgp.parameters(), cfg.rtgp_learning_rate,
-                                                        offline.weight_decay, 0)  # fmt: skip
+        self.rtgp_opt, self.rtgp_sched = make_optimizer(
+            rtgp.parameters(), cfg.rtgp_learning_rate, offline.weight_decay, 0
+        )
 
     def _policy(self) -> DecisionTransformerPolicy:
         if self.cfg.use_rtgp:
-            return DecisionTransformerPolicy(self.dt, max_steps=self.max_steps, gamma=self.gamma,
-                                             rtg_predictor=self.rtgp, name=self.name)  # fmt: skip
-        return DecisionTransformerPolicy(self.dt, max_steps=self.max_steps, gamma=self.gamma,
-                                         target_return=self.target_return, name=self.name)  # fmt: skip
+            return DecisionTransformerPolicy(
+                self.dt, max_steps=self.max_steps, gamma=self.gamma, rtg_predictor=self.rtgp, name=self.name
+            )
+        return DecisionTransformerPolicy(
+            self.dt, max_steps=self.max_steps, gamma=self.gamma, target_return=self.target_return, name=self.name
+        )
 
     def explorer(self) -> Policy:
         return self._policy()
@@ -129,8 +152,9 @@ class OtofrlLearner(Learner):
         self.rtgp.train()
         with autocast(self.device, self.precision):
             error = last_step_error(self.rtgp, b)  # [B]
-        loss = apply_update(self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip,
-                            "the RTGP's online loss (eq. 15)")  # fmt: skip
+        loss = apply_update(
+            self.rtgp, self.rtgp_opt, self.rtgp_sched, error.pow(2).mean(), self.clip, "the RTGP's online loss (eq. 15)"
+        )
         replay.update_errors(picks, error.abs().detach().cpu().numpy())
         return loss
 
@@ -146,8 +170,9 @@ class OtofrlLearner(Learner):
     def train_iteration(self, replay: HybridReplay, rng: np.random.Generator) -> dict[str, float]:
         losses = {}
         if self.cfg.use_rtgp:  # the fixed-target ablation never reads the RTGP
-            losses["rtgp_loss"] = float(np.mean([self.rtgp_update(replay, rng)
-                                                 for _ in range(self.cfg.rtgp_updates_per_iteration)]))  # fmt: skip
+            losses["rtgp_loss"] = float(
+                np.mean([self.rtgp_update(replay, rng) for _ in range(self.cfg.rtgp_updates_per_iteration)])
+            )
         dt_losses = [self.dt_update(replay, rng) for _ in range(self.cfg.dt_updates_per_iteration)]
         losses["dt_loss"] = float(np.mean(dt_losses))
         return losses
@@ -197,8 +222,10 @@ def _compact_replay(state: dict) -> dict:
     """``HybridReplay.state_dict()`` with D_o kept as seeds and actions (``compact_episodes``), so a run's
     checkpoint is small enough to keep in git (~1 MB instead of ~30 MB for a full D_o)."""
     compact = compact_episodes(state["online_episodes"])
-    return {**{k: v for k, v in state.items() if k != "online_episodes"},
-            **{f"online_{key}": value for key, value in compact.items()}}  # fmt: skip
+    return {
+        **{k: v for k, v in state.items() if k != "online_episodes"},
+        **{f"online_{key}": value for key, value in compact.items()},
+    }
 
 
 def _expand_replay(state: dict, sim: SimConfig, path: Path) -> dict:
@@ -231,8 +258,12 @@ def finetune(
     the keys, if it comes from another config or from other starting weights.
     ``stop_after``: end after that many iterations in total, as an interruption would.
     """
-    identity = resume_identity(cfg, method=learner.name, start=weights_fingerprint(learner.state_dict()),
-                               n_offline_episodes=0 if replay.offline is None else replay.offline.n_episodes)  # fmt: skip
+    identity = resume_identity(
+        cfg,
+        method=learner.name,
+        start=weights_fingerprint(learner.state_dict()),
+        n_offline_episodes=0 if replay.offline is None else replay.offline.n_episodes,
+    )
     resume = Checkpointer(checkpoint, identity, "online")
     history = {"iteration": [], "transitions": [], "episode_return": [], "validation": validation_curve("iteration")}
     rng = np.random.default_rng(cfg.seed)
@@ -248,13 +279,20 @@ def finetune(
             record_validation(history["validation"], learner.evaluator(), sim, validation, 0, 0)
         clock = TrainClock(loop["seconds"])
 
-        bar = tqdm(total=cfg.transitions, initial=min(loop["online"], cfg.transitions), desc=f"online {learner.name}",
-                   disable=not progress, leave=False)  # fmt: skip
+        bar = tqdm(
+            total=cfg.transitions,
+            initial=min(loop["online"], cfg.transitions),
+            desc=f"online {learner.name}",
+            disable=not progress,
+            leave=False,
+        )
         while loop["online"] < cfg.transitions and (stop_after is None or loop["iteration"] < stop_after):
             with clock.running():
                 seeds = scenarios.scenario_seed("train", loop["next_scenario"] + np.arange(cfg.episodes_per_iteration))
                 loop["next_scenario"] += cfg.episodes_per_iteration
-                episodes = rollout(learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False)
+                episodes = rollout(
+                    learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False
+                )
                 steps = sum(len(ep["actions"]) for ep in episodes)
                 replay.online.add(episodes, np.full(len(episodes), replay.largest_error()))
                 losses = learner.train_iteration(replay, rng)
@@ -269,26 +307,50 @@ def finetune(
                     history.setdefault(key, []).append(value)
                 finished = online >= cfg.transitions
                 if validation is not None and (iteration % cfg.eval_every == 0 or finished):
-                    summary = record_validation(history["validation"], learner.evaluator(), sim, validation,
-                                                iteration, online)  # fmt: skip
+                    summary = record_validation(
+                        history["validation"], learner.evaluator(), sim, validation, iteration, online
+                    )
                     bar.set_postfix(val_success=summary["success_rate"])
             loop["seconds"] = clock.seconds
             if iteration % cfg.checkpoint_every == 0 or finished or iteration == stop_after:
-                resume.save(rng, learner=learner.training_state(), replay=_compact_replay(replay.state_dict()),
-                            history=history, loop=loop, config=dataclasses.asdict(cfg))
+                resume.save(
+                    rng,
+                    learner=learner.training_state(),
+                    replay=_compact_replay(replay.state_dict()),
+                    history=history,
+                    loop=loop,
+                    config=dataclasses.asdict(cfg),
+                )
         bar.close()
     return OnlineRun(learner, loop["online"], loop["seconds"], history)
 
 
-def finetune_otofrl(dt: DecisionTransformer, rtgp: RTGP, windows: TrajectoryWindows, sim: SimConfig, off: OfflineConfig,
-                    cfg: OnlineConfig, *, target_return: float, name: str = "OTOFRL",
-                    validation: EvalConfig | None = None, checkpoint: str | Path | None = None,
-                    progress: bool = True) -> OnlineRun:  # fmt: skip
+def finetune_otofrl(
+    dt: DecisionTransformer,
+    rtgp: RTGP,
+    windows: TrajectoryWindows,
+    sim: SimConfig,
+    off: OfflineConfig,
+    cfg: OnlineConfig,
+    *,
+    target_return: float,
+    name: str = "OTOFRL",
+    validation: EvalConfig | None = None,
+    checkpoint: str | Path | None = None,
+    progress: bool = True,
+) -> OnlineRun:
     """OTOFRL (or the ablation ``name``) under ``cfg``, from fresh copies of the pre-trained ``dt`` and ``rtgp``,
     with D_p the pre-training's ``windows``: its episodes start with the same error term, new online ones
     with the largest error seen (novel counts as uncertain). ``finetune`` runs, checkpoints and resumes it."""
     offline_source = EpisodeSource(windows, np.ones(len(windows.lengths)))
     replay = hybrid_replay(offline_source, cfg, off.context, off.gamma, sim.max_steps + 1)
-    learner = OtofrlLearner(copy.deepcopy(dt), copy.deepcopy(rtgp), cfg, off, target_return=target_return,
-                            max_steps=sim.max_steps, name=name)  # fmt: skip
+    learner = OtofrlLearner(
+        copy.deepcopy(dt),
+        copy.deepcopy(rtgp),
+        cfg,
+        off,
+        target_return=target_return,
+        max_steps=sim.max_steps,
+        name=name,
+    )
     return finetune(learner, replay, sim, cfg, validation=validation, checkpoint=checkpoint, progress=progress)

@@ -34,12 +34,22 @@ from otofrl_lib.config import EvalConfig, PPOConfig, SimConfig
 from otofrl_lib.models.dsrnn import DSRNN
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.sim import crowd, scenarios
-from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, optimizer_step, record_validation,
-                                     resolve_device, resume_identity, seeded, validation_curve)
+from otofrl_lib.train.common import (
+    Checkpointer,
+    TrainClock,
+    TrainingRun,
+    optimizer_step,
+    record_validation,
+    resolve_device,
+    resume_identity,
+    seeded,
+    validation_curve,
+)
 
 
-def gae(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, gamma: float,
-        lam: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def gae(
+    rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, gamma: float, lam: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Advantages and return targets [T, B] from rewards, flags [T, B] and values [T + 1, B]."""
     steps = len(rewards)
     advantages = np.zeros_like(rewards, dtype=np.float64)
@@ -52,8 +62,9 @@ def gae(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray, truncat
     return advantages, advantages + values[:-1]
 
 
-def ppo_losses(model: DSRNN, mean: torch.Tensor, value: torch.Tensor, b: dict[str, torch.Tensor],
-               cfg: PPOConfig) -> dict[str, torch.Tensor]:  # fmt: skip
+def ppo_losses(
+    model: DSRNN, mean: torch.Tensor, value: torch.Tensor, b: dict[str, torch.Tensor], cfg: PPOConfig
+) -> dict[str, torch.Tensor]:
     """Clipped surrogate, clipped value loss and entropy, each averaged over [T, B] (inputs [T, B, ...])."""
     dist = model.distribution(mean)
     log_prob = dist.log_prob(b["actions"]).sum(-1)
@@ -115,10 +126,16 @@ class Collector:
     def collect(self) -> Rollout:
         cfg, sim = self.cfg, self.sim
         t_steps, b = cfg.n_steps, cfg.n_envs
-        buf = {"obs": np.zeros((t_steps,) + self.obs.shape, np.float32), "masks": np.zeros((t_steps, b), np.float32),
-               "actions": np.zeros((t_steps, b, 2), np.float32), "log_prob": np.zeros((t_steps, b), np.float32),
-               "values": np.zeros((t_steps + 1, b), np.float32), "rewards": np.zeros((t_steps, b)),
-               "terminated": np.zeros((t_steps, b), bool), "truncated": np.zeros((t_steps, b), bool)}  # fmt: skip
+        buf = {
+            "obs": np.zeros((t_steps,) + self.obs.shape, np.float32),
+            "masks": np.zeros((t_steps, b), np.float32),
+            "actions": np.zeros((t_steps, b, 2), np.float32),
+            "log_prob": np.zeros((t_steps, b), np.float32),
+            "values": np.zeros((t_steps + 1, b), np.float32),
+            "rewards": np.zeros((t_steps, b)),
+            "terminated": np.zeros((t_steps, b), bool),
+            "truncated": np.zeros((t_steps, b), bool),
+        }
         start_hidden = {k: v.clone() for k, v in self.hidden.items()}
         self.model.eval()
         for t in range(t_steps):
@@ -148,9 +165,14 @@ class Collector:
 
     def state_dict(self) -> dict:
         """Where the environments are: their states, recurrent states and counters (the observation follows)."""
-        return {"state": dataclasses.asdict(self.state), "hidden": self.hidden, "next_scenario": self.scenarios.next_index,
-                "finished_returns": self.finished_returns, "steps": self.steps,
-                **{name: getattr(self, name) for name in self._ARRAYS}}  # fmt: skip
+        return {
+            "state": dataclasses.asdict(self.state),
+            "hidden": self.hidden,
+            "next_scenario": self.scenarios.next_index,
+            "finished_returns": self.finished_returns,
+            "steps": self.steps,
+            **{name: getattr(self, name) for name in self._ARRAYS},
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.state = crowd.CrowdState(**state["state"])
@@ -163,16 +185,27 @@ class Collector:
             setattr(self, name, state[name].copy())
 
 
-def update(model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOConfig,
-           rng: np.random.Generator) -> dict[str, float]:  # fmt: skip
+def update(
+    model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOConfig, rng: np.random.Generator
+) -> dict[str, float]:
     """``epochs`` passes of PPO over the rollout, mini-batches of whole environment sequences."""
     device = next(model.parameters()).device
-    advantages, returns = gae(rollout.rewards, rollout.values, rollout.terminated, rollout.truncated, cfg.gamma,
-                              cfg.gae_lambda)  # fmt: skip
+    advantages, returns = gae(
+        rollout.rewards, rollout.values, rollout.terminated, rollout.truncated, cfg.gamma, cfg.gae_lambda
+    )
     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-5)
-    data = {k: torch.as_tensor(v, dtype=torch.float32, device=device) for k, v in
-            {"obs": rollout.obs, "masks": rollout.masks, "actions": rollout.actions, "log_prob": rollout.log_prob,
-             "values": rollout.values[:-1], "returns": returns, "advantages": advantages}.items()}  # fmt: skip
+    data = {
+        k: torch.as_tensor(v, dtype=torch.float32, device=device)
+        for k, v in {
+            "obs": rollout.obs,
+            "masks": rollout.masks,
+            "actions": rollout.actions,
+            "log_prob": rollout.log_prob,
+            "values": rollout.values[:-1],
+            "returns": returns,
+            "advantages": advantages,
+        }.items()
+    }
     model.train()
     totals: dict[str, list[float]] = {"policy": [], "value": [], "entropy": []}
     for epoch in range(cfg.epochs):
@@ -184,8 +217,14 @@ def update(model: DSRNN, opt: torch.optim.Optimizer, rollout: Rollout, cfg: PPOC
             b = {k: v[:, g] for k, v in data.items()}
             losses = ppo_losses(model, means, values, b, cfg)
             loss = losses["policy"] + cfg.value_coef * losses["value"] - cfg.entropy_coef * losses["entropy"]
-            optimizer_step(opt, loss, "PPO's loss", f"epoch {epoch + 1} of a rollout", clip=cfg.grad_clip,
-                           parameters=model.parameters())  # fmt: skip
+            optimizer_step(
+                opt,
+                loss,
+                "PPO's loss",
+                f"epoch {epoch + 1} of a rollout",
+                clip=cfg.grad_clip,
+                parameters=model.parameters(),
+            )
             for k, v in losses.items():
                 totals[k].append(float(v.detach()))
     return {k: float(np.mean(v)) for k, v in totals.items()}
@@ -226,9 +265,15 @@ def selected_weights(last: dict, best: dict | None) -> dict:
     return last if best is None else best["weights"]
 
 
-def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None = None,
-              checkpoint: str | Path | None = None, stop_after: int | None = None,
-              progress: bool = True) -> TrainingRun:  # fmt: skip
+def train_ppo(
+    sim: SimConfig,
+    cfg: PPOConfig,
+    *,
+    validation: EvalConfig | None = None,
+    checkpoint: str | Path | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> TrainingRun:
     """DS-RNN trained by PPO for ``total_steps`` environment steps (whole rollouts).
 
     With ``validation`` and ``cfg.checkpoint = "best_validation"`` the returned model is the
@@ -241,8 +286,15 @@ def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None =
     device = resolve_device(cfg.device, "ppo")
     n_updates = max(1, cfg.total_steps // (cfg.n_envs * cfg.n_steps))
     resume = Checkpointer(checkpoint, run_identity(cfg, sim), "DS-RNN")
-    history: dict = {"update": [], "steps": [], "episode_return": [], "policy": [], "value": [], "entropy": [],
-                     "validation": validation_curve("update")}  # fmt: skip
+    history: dict = {
+        "update": [],
+        "steps": [],
+        "episode_return": [],
+        "policy": [],
+        "value": [],
+        "entropy": [],
+        "validation": validation_curve("update"),
+    }
     keep_best = validation is not None and cfg.checkpoint == "best_validation"
     best: dict | None = None  # the best-validated point: its score (success, reward), weights and update
     with seeded(cfg.seed, device):
@@ -257,8 +309,9 @@ def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None =
             collector.load_state_dict(state["collector"])
             history, best, done, clock = state["history"], state["best"], state["update"], TrainClock(state["seconds"])
         end = n_updates if stop_after is None else min(n_updates, stop_after)
-        for i in tqdm(range(done + 1, end + 1), initial=done, total=end, desc="DS-RNN PPO", disable=not progress,
-                      leave=False):  # fmt: skip
+        for i in tqdm(
+            range(done + 1, end + 1), initial=done, total=end, desc="DS-RNN PPO", disable=not progress, leave=False
+        ):
             with clock.running():
                 losses = update(model, opt, collector.collect(), cfg, rng)
                 recent = collector.finished_returns[-100:]
@@ -268,16 +321,28 @@ def train_ppo(sim: SimConfig, cfg: PPOConfig, *, validation: EvalConfig | None =
                 for k, v in losses.items():
                     history[k].append(v)
                 if validation is not None and (i % cfg.eval_every == 0 or i == n_updates):
-                    summary = record_validation(history["validation"], RecurrentPolicy(model, sim.n_humans), sim,
-                                                validation, i, collector.steps)  # fmt: skip
+                    summary = record_validation(
+                        history["validation"], RecurrentPolicy(model, sim.n_humans), sim, validation, i, collector.steps
+                    )
                     score = [summary["success_rate"], summary["reward"]]
                     if keep_best and (best is None or score > best["score"]):
-                        best = {"score": score, "weights": {k: v.detach().clone() for k, v in model.state_dict().items()},
-                                "update": i}  # fmt: skip
+                        best = {
+                            "score": score,
+                            "weights": {k: v.detach().clone() for k, v in model.state_dict().items()},
+                            "update": i,
+                        }
             if i % cfg.checkpoint_every == 0 or i == end:
-                resume.save(rng, model=model.state_dict(), opt=opt.state_dict(), collector=collector.state_dict(),
-                            history=history, best=best, update=i, seconds=clock.seconds,
-                            config=dataclasses.asdict(cfg))  # fmt: skip
+                resume.save(
+                    rng,
+                    model=model.state_dict(),
+                    opt=opt.state_dict(),
+                    collector=collector.state_dict(),
+                    history=history,
+                    best=best,
+                    update=i,
+                    seconds=clock.seconds,
+                    config=dataclasses.asdict(cfg),
+                )
     model.load_state_dict(selected_weights(model.state_dict(), best))
     history["selected_update"] = [best["update"] if best is not None else n_updates]
     model.eval()

@@ -41,9 +41,19 @@ from otofrl_lib.policies.value import ValuePolicy
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import scenarios
 from otofrl_lib.sim.observe import N_FEATURES
-from otofrl_lib.train.common import (Checkpointer, TrainClock, TrainingRun, compact_episodes, expand_episodes,
-                                     optimizer_step, record_validation, resolve_device, resume_identity, seeded,
-                                     validation_curve)
+from otofrl_lib.train.common import (
+    Checkpointer,
+    TrainClock,
+    TrainingRun,
+    compact_episodes,
+    expand_episodes,
+    optimizer_step,
+    record_validation,
+    resolve_device,
+    resume_identity,
+    seeded,
+    validation_curve,
+)
 
 VALUE_NETWORKS = {"LSTM-RL": LSTMRLValue, "SARL": SARLValue}
 
@@ -101,8 +111,12 @@ class ReplayMemory:
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         pick = rng.integers(self.size, size=batch_size)
-        return {"states": self.states[pick], "rewards": self.rewards[pick], "next_states": self.next_states[pick],
-                "terminal": self.terminal[pick]}  # fmt: skip
+        return {
+            "states": self.states[pick],
+            "rewards": self.rewards[pick],
+            "next_states": self.next_states[pick],
+            "terminal": self.terminal[pick],
+        }
 
     def state_dict(self) -> dict:
         return {"pushed": self.pushed, "episodes": compact_episodes(list(self.episodes))}
@@ -128,13 +142,20 @@ def _sgd(value: nn.Module, lr: float) -> torch.optim.Optimizer:
     return torch.optim.SGD(value.parameters(), lr=lr, momentum=0.9)  # CrowdNav's Trainer
 
 
-def imitate(value: nn.Module, episodes: list[dict], cfg: ValueRLConfig, sim: SimConfig,
-            rng: np.random.Generator, progress: bool = True) -> list[float]:  # fmt: skip
+def imitate(
+    value: nn.Module,
+    episodes: list[dict],
+    cfg: ValueRLConfig,
+    sim: SimConfig,
+    rng: np.random.Generator,
+    progress: bool = True,
+) -> list[float]:
     """Regress V on the demonstrations' discounted returns; the mean loss of each epoch."""
     gamma_bar = discount_per_step(cfg, sim)
     states = torch.as_tensor(np.concatenate([ep["observations"][:-1] for ep in episodes]))
-    targets = torch.as_tensor(np.concatenate([discounted_values(ep["rewards"], gamma_bar) for ep in episodes]),
-                              dtype=torch.float32)  # fmt: skip
+    targets = torch.as_tensor(
+        np.concatenate([discounted_values(ep["rewards"], gamma_bar) for ep in episodes]), dtype=torch.float32
+    )
     device = next(value.parameters()).device
     states, targets = states.to(device), targets.to(device)
     opt, losses = _sgd(value, cfg.il_learning_rate), []
@@ -161,9 +182,16 @@ def run_identity(method: str, cfg: ValueRLConfig, sim: SimConfig) -> dict:
     return resume_identity(cfg, method=method, **{f"sim.{k}": v for k, v in dataclasses.asdict(sim).items()})
 
 
-def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validation: EvalConfig | None = None,
-                   checkpoint: str | Path | None = None, stop_after: int | None = None,
-                   progress: bool = True) -> TrainingRun:  # fmt: skip
+def train_value_rl(
+    method: str,
+    sim: SimConfig,
+    cfg: ValueRLConfig,
+    *,
+    validation: EvalConfig | None = None,
+    checkpoint: str | Path | None = None,
+    stop_after: int | None = None,
+    progress: bool = True,
+) -> TrainingRun:
     """Imitation then RL: the value network, its curves (the validation curve's step: RL episodes),
     the loop's wall seconds and the transitions consumed (demonstrations and RL episodes).
 
@@ -174,8 +202,14 @@ def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validatio
     device = resolve_device(cfg.device, "value_rl")
     gamma_bar = discount_per_step(cfg, sim)
     resume = Checkpointer(checkpoint, run_identity(method, cfg, sim), method)
-    history: dict = {"il_loss": [], "rl_loss": [], "episodes": [], "epsilon": [], "episode_return": [],
-                     "validation": validation_curve("RL episode")}  # fmt: skip
+    history: dict = {
+        "il_loss": [],
+        "rl_loss": [],
+        "episodes": [],
+        "epsilon": [],
+        "episode_return": [],
+        "validation": validation_curve("RL episode"),
+    }
     with seeded(cfg.seed, device):
         rng = np.random.default_rng(cfg.seed)
         value = build_value(method).to(device)
@@ -190,20 +224,40 @@ def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validatio
                 memory.push_episodes(demos)
                 done, consumed = 0, sum(len(ep["actions"]) for ep in demos)
                 if validation is not None:
-                    record_validation(history["validation"], ValuePolicy(value, sim, cfg.gamma, name=method), sim,
-                                      validation, 0, consumed)  # fmt: skip
+                    record_validation(
+                        history["validation"],
+                        ValuePolicy(value, sim, cfg.gamma, name=method),
+                        sim,
+                        validation,
+                        0,
+                        consumed,
+                    )
         target = copy.deepcopy(value).requires_grad_(False)
         if state is not None:
             value.load_state_dict(state["value"]), target.load_state_dict(state["target"])
             opt.load_state_dict(state["opt"])
             if state["done"] < cfg.rl_episodes:  # only training reads the memory: a finished run is tested without it
                 memory.load_state_dict(state["memory"], sim, resume.path)
-            history, done, consumed, clock = state["history"], state["done"], state["consumed"], TrainClock(state["seconds"])
+            history, done, consumed, clock = (
+                state["history"],
+                state["done"],
+                state["consumed"],
+                TrainClock(state["seconds"]),
+            )
 
         def save():
-            resume.save(rng, value=value.state_dict(), target=target.state_dict(), opt=opt.state_dict(),
-                        memory=memory.state_dict(), history=history, done=done, consumed=consumed,
-                        seconds=clock.seconds, config=dataclasses.asdict(cfg))  # fmt: skip
+            resume.save(
+                rng,
+                value=value.state_dict(),
+                target=target.state_dict(),
+                opt=opt.state_dict(),
+                memory=memory.state_dict(),
+                history=history,
+                done=done,
+                consumed=consumed,
+                seconds=clock.seconds,
+                config=dataclasses.asdict(cfg),
+            )
 
         if state is None:
             save()  # imitation done: the resume point before RL
@@ -215,8 +269,13 @@ def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validatio
                 n = min(cfg.n_envs, cfg.rl_episodes - done)
                 explore = epsilon(cfg, done)
                 policy = ValuePolicy(value, sim, cfg.gamma, epsilon=explore, rng=rng, name=method)
-                episodes = rollout(policy, scenarios.scenario_seed("train", first_rl + done + np.arange(n)), sim,
-                                   batch_size=n, progress=False)  # fmt: skip
+                episodes = rollout(
+                    policy,
+                    scenarios.scenario_seed("train", first_rl + done + np.arange(n)),
+                    sim,
+                    batch_size=n,
+                    progress=False,
+                )
                 memory.push_episodes(episodes)
                 consumed += sum(len(ep["actions"]) for ep in episodes)
                 value.train()
@@ -236,9 +295,17 @@ def train_value_rl(method: str, sim: SimConfig, cfg: ValueRLConfig, *, validatio
                 history["epsilon"].append(explore)
                 history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
                 bar.update(n)
-                if validation is not None and (done // cfg.eval_every > before // cfg.eval_every or done == cfg.rl_episodes):
-                    record_validation(history["validation"], ValuePolicy(value, sim, cfg.gamma, name=method), sim,
-                                      validation, done, consumed)  # fmt: skip
+                if validation is not None and (
+                    done // cfg.eval_every > before // cfg.eval_every or done == cfg.rl_episodes
+                ):
+                    record_validation(
+                        history["validation"],
+                        ValuePolicy(value, sim, cfg.gamma, name=method),
+                        sim,
+                        validation,
+                        done,
+                        consumed,
+                    )
             if done // cfg.checkpoint_every > before // cfg.checkpoint_every or done >= end:
                 save()
         bar.close()
