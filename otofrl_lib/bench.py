@@ -282,7 +282,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     from otofrl_lib.evaluate import evaluate
     from otofrl_lib.policies.sequence import DecisionTransformerPolicy
     from otofrl_lib.train import offline, online
-    from otofrl_lib.train.common import cpu_multiplies_bf16, resolve_device
+    from otofrl_lib.train.common import cpu_multiplies_bf16, resolve_device, resolve_precision
 
     params = config.load_params(repo_root() / "params.yaml")  # the pipeline's settings: paper scale, its precision
     sim_cfg, off_cfg = config.sim_config(params["sim"]), config.offline_config(params["offline"])
@@ -350,7 +350,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     start = time.perf_counter()
     result = evaluate(policy, sim_cfg, config.eval_config(n_episodes=eval_episodes, batch_size=eval_episodes))
     seconds = time.perf_counter() - start
-    precision = off_cfg.precision
+    precision = resolve_precision(off_cfg.precision, device)
     out = {
         "benchmark": "train",
         "device": str(device),

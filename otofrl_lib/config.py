@@ -20,6 +20,8 @@ T = TypeVar("T")
 
 # How the DT and the RTGP compute (``offline.implementation``): the same functions either way.
 IMPLEMENTATIONS = ("reference", "fast")
+# The arithmetic of the DT-family updates (``offline.precision``; ``train.common.resolve_precision``).
+PRECISIONS = ("auto", "fp32", "bf16")
 # How a network reads the joint state [N, 13]: flattened, or as a set of humans (models.set_encoder).
 STATE_ENCODERS = ("flat", "set")
 
@@ -251,20 +253,23 @@ class OfflineConfig:
     )
     eval_every: int = positive("updates between validation rollouts of the DT (learning curve)", 1000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint_every: int = positive("updates between checkpoints (resume point)", 500)
+    checkpoint_every: int = positive(
+        "updates between checkpoints (resume point; 100: ~2 min of updates, what follows the last one is lost)", 100
+    )
     seed: int = non_negative("seed of batch sampling, initialisation and dropout", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
     precision: str = one_of(
-        "matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', or "
-        "'bf16' autocast (fp32 weights, losses and action distributions; README)",
-        "fp32",
-        ("fp32", "bf16"),
+        "matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', 'bf16' autocast "
+        "(fp32 weights, losses and action distributions; README), or 'auto': bf16 where the device multiplies "
+        "bf16 matrices natively (an AVX-512 or AMX CPU, a CUDA GPU), fp32 elsewhere, as the tracked runs did",
+        "auto",
+        PRECISIONS,
     )
     implementation: str = one_of(
         "how the DT and the RTGP compute, offline and online: 'fast' (fused projections, "
-        "cheaper dropout masks) or 'reference' (the equations as written); the same "
-        "functions, other dropout draws (README)",
-        "fast",
+        "cheaper dropout masks) or 'reference' (the equations as written, as the tracked DT, RTGP and ODT "
+        "runs were trained); the same functions, other dropout draws (README)",
+        "reference",
         IMPLEMENTATIONS,
     )
     state_encoder: str = one_of(
@@ -320,12 +325,23 @@ class OnlineConfig:
     odt_temperature_learning_rate: float = positive("Adam step size of ODT's log-temperature (online-dt: 1e-4)", 1e-4)
     eval_every: int = positive("iterations between validation rollouts (learning curves)", 20)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint_every: int = positive("iterations between checkpoints of a run that can be resumed", 10)
+    checkpoint_every: int = positive(
+        "iterations between checkpoints of a run that can be resumed (2: ~3 min of OTOFRL's at paper scale)", 2
+    )
     seed: int = non_negative("seed of sampling, exploration and dropout (models stay on offline.device)", 0)
 
 
 def online_config(values: dict | None = None, **overrides) -> OnlineConfig:
     return from_dict(OnlineConfig, values, "online", overrides)
+
+
+# The paper's three ablations of OTOFRL's online phase, each the `online` keys it overrides (params.yaml's
+# `ablations`; notebook 03 runs each beside OTOFRL).
+ABLATIONS: dict[str, dict] = {
+    "OTOFRL (fixed RTG)": {"use_rtgp": False},
+    "OTOFRL (uniform sampling)": {"priority_return": 0.0, "priority_risk": 0.0, "priority_error": 0.0},
+    "OTOFRL (single timescale)": {"rtgp_updates_per_iteration": 50, "rtgp_learning_rate": 0.0001},
+}
 
 
 def online_variants(online: dict | None, ablations: dict | None) -> dict[str, OnlineConfig]:
@@ -387,7 +403,10 @@ class CQLConfig:
     )
     eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 5_000)
+    checkpoint_every: int = positive(
+        "updates between checkpoints of a run that can be resumed (1000: ~4 min, the resume point tracked by git)",
+        1_000,
+    )
     seed: int = non_negative("seed of initialisation, sampling and the policy's draws", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
@@ -426,7 +445,9 @@ class ValueRLConfig:
     first_scenario: int = non_negative("first training-split scenario index of demonstrations and RL episodes", 200_000)
     eval_every: int = positive("RL episodes between validation rollouts (learning curve)", 1000)
     eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint_every: int = positive("RL episodes between checkpoints of a run that can be resumed", 1000)
+    checkpoint_every: int = positive(
+        "RL episodes between checkpoints of a run that can be resumed (1000: ~8 min of LSTM-RL or SARL)", 1000
+    )
     seed: int = non_negative("seed of initialisation, sampling and exploration", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
@@ -464,7 +485,7 @@ class PPOConfig:
         "best_validation",
         ("best_validation", "last"),
     )
-    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 100)
+    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed (100: ~2 min)", 100)
     seed: int = non_negative("seed of initialisation, sampling and mini-batches", 0)
     device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
@@ -555,6 +576,35 @@ class DatasetVariantConfig:
             raise ConfigError(f"{section}.safety_spaces = {list(self.safety_spaces)}: only the ORCA behaviour has one")
         if self.behaviour == "orca" and self.epsilon > 0:
             raise ConfigError(f"{section}.epsilon = {self.epsilon}: only the SARL behaviour explores by epsilon")
+
+
+# The benchmark's datasets besides the paper's (params.yaml's `datasets`), their scenario ranges disjoint:
+# orca-noisy, our best reading of the paper's dataset (U = 5e5 from its eta values); orca-mixed, the same
+# states with other actions and returns; sarl-expert, the trained SARL policy exploring.
+DATASET_VARIANTS: dict[str, dict] = {
+    "orca-noisy": {
+        "behaviour": "orca",
+        "safety_spaces": (0.02,),
+        "action_noise": 0.1,
+        "transitions": 500_000,
+        "first_scenario": 1_000_000,
+        "dataset_id": "otofrl/circle-crossing-orca-noisy-v0",
+    },
+    "orca-mixed": {
+        "behaviour": "orca",
+        "safety_spaces": (0.02, 0.05, 0.1, 0.15, 0.2),
+        "transitions": 500_000,
+        "first_scenario": 2_000_000,
+        "dataset_id": "otofrl/circle-crossing-orca-mixed-v0",
+    },
+    "sarl-expert": {
+        "behaviour": "sarl",
+        "epsilon": 0.1,
+        "transitions": 500_000,
+        "first_scenario": 3_000_000,
+        "dataset_id": "otofrl/circle-crossing-sarl-expert-v0",
+    },
+}
 
 
 def dataset_variants(section: dict | None) -> dict[str, DatasetVariantConfig]:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import torch
 
+from otofrl_lib import config
 from otofrl_lib.config import (
     cql_config,
     dataset_config,
@@ -220,7 +221,7 @@ def _online_checkpoint(name: str) -> str:
     return f"data/checkpoints/online/{slug(name)}.resume.pt"
 
 
-ABLATIONS = ("OTOFRL (fixed RTG)", "OTOFRL (uniform sampling)", "OTOFRL (single timescale)")
+ABLATIONS = tuple(config.ABLATIONS)  # the paper's ablations of OTOFRL, in notebook 03's order
 
 # The paper's order (Table II), then DT+RTGP and OTOFRL's ablations.
 METHODS: dict[str, Method] = {

@@ -97,9 +97,10 @@ def test_train_benchmark_times_both_implementations(capsys, tmp_path):
         assert len(ref) == len(fast) == 2 and all(r["steps"] == 1 and r["updates_per_s"] > 0 for r in ref + fast)
         ratios = [f["updates_per_s"] / r["updates_per_s"] for r, f in zip(ref, fast)]
         assert result["speedups"][cell] == pytest.approx(float(np.median(ratios)))
-    assert result["precision"] == "bf16"  # params.yaml's offline.precision decides the headline
+    # params.yaml's offline.precision ('auto': bf16 where this CPU multiplies bf16 natively) decides the headline
+    assert result["precision"] == ("bf16" if cpu_multiplies_bf16() else "fp32")
     assert result["bf16_native"] == cpu_multiplies_bf16()  # why bf16 may be the slower arithmetic here
-    assert result["dt_speedup"] == result["speedups"]["dt_bf16"]
+    assert result["dt_speedup"] == result["speedups"][f"dt_{result['precision']}"]
     assert result["rtgp_speedup"] == result["speedups"]["rtgp_bf16"]
     seconds = result["online_iteration_seconds"]
     assert seconds["reference"] > 0 and seconds["fast"] > 0 and result["online_iterations"] == 1

@@ -16,6 +16,7 @@ from otofrl_lib.train.common import CheckpointError
 
 SIM = sim_config()
 TINY = offline_config(
+    precision="fp32",  # the exact arithmetic the bf16 tests compare with
     updates=6,
     batch_size=8,
     context=4,

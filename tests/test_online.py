@@ -14,6 +14,7 @@ from otofrl_lib.train.common import CheckpointError, episode_digest
 SIM = sim_config()
 HORIZON = SIM.max_steps + 1
 OFF = offline_config(
+    precision="fp32",  # the exact arithmetic the bf16 tests compare with
     updates=4,
     batch_size=8,
     context=4,

@@ -65,11 +65,21 @@ def cpu_multiplies_bf16() -> bool:
     return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
+def resolve_precision(precision: str, device: torch.device) -> str:
+    """``offline.precision`` on ``device``: 'auto' is 'bf16' where the device multiplies bfloat16 matrices
+    natively (a CPU with AVX-512 or AMX for oneDNN, a CUDA GPU that supports bf16), 'fp32' elsewhere."""
+    if precision != "auto":
+        return precision
+    native = cpu_multiplies_bf16() if device.type == "cpu" else torch.cuda.is_bf16_supported()
+    return "bf16" if native else "fp32"
+
+
 def autocast(device: torch.device, precision: str):
-    """The forward passes of an update under ``precision``: 'bf16' runs matrix products in bfloat16, 'fp32'
-    changes nothing. Weights, gradients and optimiser states stay fp32, and so do the losses: a bf16
-    prediction meets an fp32 target, and type promotion makes the error fp32. On a CPU without bfloat16
+    """The forward passes of an update under ``precision`` (``resolve_precision``): 'bf16' runs matrix products
+    in bfloat16, 'fp32' changes nothing. Weights, gradients and optimiser states stay fp32, and so do the losses:
+    a bf16 prediction meets an fp32 target, and type promotion makes the error fp32. On a CPU without bfloat16
     matrix instructions, 'bf16' is correct but slow, and a warning says so (once per caller)."""
+    precision = resolve_precision(precision, device)
     if precision == "bf16" and device.type == "cpu" and not cpu_multiplies_bf16():
         warnings.warn(
             "offline.precision = 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "

@@ -1,0 +1,37 @@
+"""params.yaml is what otofrl_lib.params writes from the dataclasses of otofrl_lib.config: one source of defaults."""
+
+import dataclasses
+
+import yaml
+
+from otofrl_lib import config, methods, params
+from otofrl_lib.paths import repo_root
+
+
+def test_params_yaml_is_what_the_generator_writes():
+    assert (repo_root() / "params.yaml").read_text() == params.render(), (
+        "params.yaml differs from the dataclasses' defaults: change them in otofrl_lib/config.py, then run "
+        "python -m otofrl_lib.params"
+    )
+
+
+def test_every_section_reads_back_as_its_dataclass_defaults():
+    read = yaml.safe_load(params.render())
+    assert list(read) == list(params.SECTIONS)
+    for name, source in params.SECTIONS.items():
+        if isinstance(source, dict):
+            assert read[name] == yaml.safe_load(yaml.safe_dump({k: {**v} for k, v in source.items()})), name
+            continue
+        built = config.from_dict(source, read[name], name)
+        assert built == source(), name
+        assert list(read[name]) == [f.name for f in dataclasses.fields(source)], name
+    assert list(config.online_variants(read["online"], read["ablations"]))[1:] == list(methods.ABLATIONS)
+    assert list(config.dataset_variants(read["datasets"])) == list(config.DATASET_VARIANTS)
+
+
+def test_the_check_says_whether_a_file_differs(tmp_path, capsys):
+    path = tmp_path / "params.yaml"
+    assert params.main(["--path", str(path)]) == 0 and params.main(["--path", str(path), "--check"]) == 0
+    path.write_text(path.read_text().replace("n_humans: 5", "n_humans: 6"))
+    assert params.main(["--path", str(path), "--check"]) == 1
+    assert "differs from what python -m otofrl_lib.params writes" in capsys.readouterr().out
