@@ -24,7 +24,7 @@ from otofrl_lib.policies.base import Policy
 from otofrl_lib.rollout import rollout
 from otofrl_lib.sim import crowd, scenarios
 
-METHODS = ("ORCA", "LSTM-RL", "SARL", "DS-RNN", "CQL", "DT", "ODT", "OTOFRL")
+PAPER_METHODS = ("ORCA", "LSTM-RL", "SARL", "DS-RNN", "CQL", "DT", "ODT", "OTOFRL")
 
 # Table II of the paper: success, collision, time (s), reward, efficiency.
 PAPER_TABLE2 = {
@@ -160,10 +160,10 @@ def results_table(summaries: dict[str, dict], ablations: tuple[str, ...] = ()) -
     Rows in the paper's order, then the ``ablations`` (variants the paper has no row for,
     e.g. the offline DT conditioned on the RTGP) in the order given.
     """
-    unknown = sorted(set(summaries) - set(METHODS) - set(ablations))
+    unknown = sorted(set(summaries) - set(PAPER_METHODS) - set(ablations))
     if unknown:
-        raise ValueError(f"unknown method name(s) {unknown}; allowed: {list(METHODS)} or declared ablations")
-    names = [m for m in METHODS if m in summaries] + [m for m in ablations if m in summaries]
+        raise ValueError(f"unknown method name(s) {unknown}; allowed: {list(PAPER_METHODS)} or declared ablations")
+    names = [m for m in PAPER_METHODS if m in summaries] + [m for m in ablations if m in summaries]
     no_paper_row = (None,) * len(_COLUMNS)
     header = ["Method"] + [c for c, _, _ in _COLUMNS] + [f"{c} (paper)" for c, _, _ in _COLUMNS]
     rows = []

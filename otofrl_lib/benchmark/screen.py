@@ -166,7 +166,7 @@ RUNS: dict[tuple[str, ...], Callable[..., Trained]] = {
     ("IQL",): _iql,
 }
 # The rows of a dataset's screening, in the table's order.
-METHODS = tuple(row for rows in RUNS for row in rows)
+SCREENED_METHODS = tuple(row for rows in RUNS for row in rows)
 
 
 def screen(
@@ -178,14 +178,14 @@ def screen(
     test: EvalConfig,
     reference: OrcaPolicy,
     *,
-    methods: tuple[str, ...] = METHODS,
+    methods: tuple[str, ...] = SCREENED_METHODS,
     progress: bool = True,
 ) -> dict[str, dict]:
     """Train (or resume, or find finished) the runs giving ``methods`` on ``episodes`` and test each row on
     ``test``: name -> its metrics (``Evaluation.to_json``), ``avoidance_gain`` and ``training`` record."""
-    unknown = sorted(set(methods) - set(METHODS))
+    unknown = sorted(set(methods) - set(SCREENED_METHODS))
     if unknown:
-        raise ValueError(f"unknown benchmark method(s) {unknown}; known: {', '.join(METHODS)}")
+        raise ValueError(f"unknown benchmark method(s) {unknown}; known: {', '.join(SCREENED_METHODS)}")
     run_dir = Path(run_dir)
     results = {}
     for rows, train in RUNS.items():
@@ -204,7 +204,7 @@ def screen(
             )
             gain = diagnostics.avoidance_gain(evaluation.episodes, reference)
             results[row] = evaluation.to_json() | {"avoidance_gain": gain, "training": trained.record}
-    return {row: results[row] for row in METHODS if row in results}
+    return {row: results[row] for row in SCREENED_METHODS if row in results}
 
 
 def run_dir_of(root: Path, dataset: str) -> Path:
