@@ -110,3 +110,12 @@ def test_compact_episodes_rebuild_the_same_episodes_or_say_the_simulator_changed
     with pytest.raises(common.CheckpointError, match="x.pt: the replay memory cannot be rebuilt: 3 of 3") as refused:
         common.expand_episodes(compact, sim_config(human_v_pref=0.8), tmp_path / "x.pt")
     assert "written with numpy's SVML kernels on an AVX-512 CPU" in str(refused.value)
+
+
+def test_auto_precision_is_bf16_only_where_the_cpu_multiplies_bf16_natively():
+    cpu = torch.device("cpu")
+    assert common.resolve_precision("fp32", cpu) == "fp32" and common.resolve_precision("bf16", cpu) == "bf16"
+    assert common.resolve_precision("auto", cpu) == ("bf16" if common.cpu_multiplies_bf16() else "fp32")
+    with common.autocast(cpu, "auto"):
+        product = torch.ones(2, 2) @ torch.ones(2, 2)
+    assert product.dtype == (torch.bfloat16 if common.cpu_multiplies_bf16() else torch.float32)
