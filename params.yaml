@@ -98,16 +98,6 @@ offline:
   holdout_fraction: 0.05
   # the DT baseline's fixed target: this quantile of the dataset's initial returns-to-go (1.0: the best)
   target_return_quantile: 1.0
-  # updates between validation rollouts of the DT (learning curve)
-  eval_every: 1000
-  # validation scenarios per learning-curve point
-  eval_episodes: 100
-  # updates between checkpoints (resume point; 100: ~2 min of updates, what follows the last one is lost)
-  checkpoint_every: 100
-  # seed of batch sampling, initialisation and dropout
-  seed: 0
-  # 'auto': CUDA when present, else CPU
-  device: auto
   # matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', 'bf16' autocast (fp32
   # weights, losses and action distributions; README), or 'auto': bf16 where the device multiplies bf16 matrices
   # natively (an AVX-512 or AMX CPU, a CUDA GPU), fp32 elsewhere, as the tracked runs did
@@ -119,6 +109,16 @@ offline:
   # the DT's state embedding: 'flat', the paper's (65, 128) layer, or 'set', a per-human network pooled by mean
   # and max with the robot's features (the benchmark's set-DT, beyond the paper)
   state_encoder: flat
+  # updates between validation rollouts of the DT (learning curve)
+  eval_every: 1000
+  # validation scenarios per learning-curve point
+  eval_episodes: 100
+  # updates between checkpoints (resume point; 100: ~2 min of updates, what follows the last one is lost)
+  checkpoint_every: 100
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
+  seed: 0
+  # 'auto': CUDA when present, else CPU
+  device: auto
 
 # Evaluation on fixed scenarios (paper, Quantitative Evaluation: 500 test environments).
 evaluation:
@@ -173,7 +173,7 @@ online:
   eval_episodes: 100
   # iterations between checkpoints of a run that can be resumed (2: ~3 min of OTOFRL's at paper scale)
   checkpoint_every: 2
-  # seed of sampling, exploration and dropout (models stay on offline.device)
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
   seed: 0
 
 # Continuous CQL (Kumar et al. 2020) on D_p: SAC with twin critics and the conservative penalty.
@@ -218,7 +218,7 @@ cql:
   eval_episodes: 100
   # updates between checkpoints of a run that can be resumed (1000: ~4 min, the resume point tracked by git)
   checkpoint_every: 1000
-  # seed of initialisation, sampling and the policy's draws
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
   seed: 0
   # 'auto': CUDA when present, else CPU
   device: auto
@@ -263,7 +263,7 @@ value_rl:
   eval_episodes: 100
   # RL episodes between checkpoints of a run that can be resumed (1000: ~8 min of LSTM-RL or SARL)
   checkpoint_every: 1000
-  # seed of initialisation, sampling and exploration
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
   seed: 0
   # 'auto': CUDA when present, else CPU
   device: auto
@@ -299,15 +299,15 @@ ppo:
   potential_factor: 2.0
   # first training-split scenario index played
   first_scenario: 300000
+  # the model evaluated: the one with the best validation success, or the last
+  checkpoint: best_validation
   # updates between validation rollouts (learning curve)
   eval_every: 200
   # validation scenarios per learning-curve point
   eval_episodes: 100
-  # the model evaluated: the one with the best validation success, or the last
-  checkpoint: best_validation
   # updates between checkpoints of a run that can be resumed (100: ~2 min)
   checkpoint_every: 100
-  # seed of initialisation, sampling and mini-batches
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
   seed: 0
   # 'auto': CUDA when present, else CPU
   device: auto
@@ -422,7 +422,7 @@ bc:
   eval_episodes: 100
   # updates between checkpoints of a run that can be resumed
   checkpoint_every: 1000
-  # seed of initialisation and sampling
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
   seed: 0
   # 'auto': CUDA when present, else CPU
   device: auto
@@ -461,7 +461,7 @@ iql:
   eval_episodes: 100
   # updates between checkpoints of a run that can be resumed
   checkpoint_every: 1000
-  # seed of initialisation, sampling and the policy's draws
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
   seed: 0
   # 'auto': CUDA when present, else CPU
   device: auto

@@ -284,8 +284,8 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
     from otofrl_lib.train import offline, online
     from otofrl_lib.train.common import cpu_multiplies_bf16, resolve_device, resolve_precision
 
-    params = config.load_params(repo_root() / "params.yaml")  # the pipeline's settings: paper scale, its precision
-    sim_cfg, off_cfg = config.sim_config(params["sim"]), config.offline_config(params["offline"])
+    params = config.Params.load(repo_root() / "params.yaml")  # the pipeline's settings: paper scale, its precision
+    sim_cfg, off_cfg = params.sim, params.offline
     device = resolve_device(off_cfg.device, "offline")
     batch_size = batch_sizes[0]
     k, n = off_cfg.context, sim_cfg.n_humans
@@ -338,7 +338,7 @@ def train(batch_sizes=(256,), steps=3, warmup=1, repeats=3, eval_episodes=500, i
             )
     iteration = {}
     source = _orca_source(offline_episodes, sim_cfg, off_cfg)
-    on_cfg = config.online_config(params["online"], batch_size=batch_size)
+    on_cfg = config.validate(dataclasses.replace(params.online, batch_size=batch_size), "online")
     for implementation in IMPLEMENTATIONS:
         iteration[implementation] = _online_iteration_seconds(
             implementation, iterations, source, sim_cfg, off_cfg, on_cfg

@@ -115,6 +115,43 @@ def load_params(path: str | Path) -> dict:
     return data
 
 
+DEVICES = ("auto", "cpu", "cuda")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The fields every training loop has. ``eval_every`` and ``checkpoint_every`` count the loop's own unit
+    (updates, iterations or RL episodes): a trainer whose unit or default differs restates them."""
+
+    eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
+    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
+    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 1_000)
+    seed: int = non_negative("seed of the run's every draw: initialisation, sampling, exploration, dropout", 0)
+
+    @property
+    def validation(self) -> EvalConfig:
+        """The learning curve's scenarios: the first ``eval_episodes`` of the validation split, in one batch."""
+        return eval_config(split="val", n_episodes=self.eval_episodes, batch_size=self.eval_episodes)
+
+
+@dataclass(frozen=True)
+class TrainerConfig(LoopConfig):
+    """A training loop that places its networks itself (OTOFRL's online phase keeps offline.device's)."""
+
+    device: str = one_of("'auto': CUDA when present, else CPU", "auto", DEVICES)
+
+
+LOOP_FIELDS = tuple(f.name for f in dataclasses.fields(TrainerConfig))
+
+
+def section_fields(cls: type) -> list[dataclasses.Field]:
+    """``cls``'s fields in params.yaml's order: the section's own, then the loop's (``LOOP_FIELDS``)."""
+    fields = dataclasses.fields(cls)
+    if not issubclass(cls, LoopConfig):
+        return list(fields)
+    return [f for f in fields if f.name not in LOOP_FIELDS] + [f for f in fields if f.name in LOOP_FIELDS]
+
+
 SCENARIOS = ("circle_crossing",)
 
 
@@ -219,7 +256,7 @@ def eval_config(values: dict | None = None, **overrides) -> EvalConfig:
 
 
 @dataclass(frozen=True)
-class OfflineConfig:
+class OfflineConfig(TrainerConfig):
     """Offline pre-training of the DT and the RTGP (Algorithm 1, the offline loop; paper, Training Settings)."""
 
     updates: int = positive(
@@ -252,12 +289,9 @@ class OfflineConfig:
         "[0, 1]",
     )
     eval_every: int = positive("updates between validation rollouts of the DT (learning curve)", 1000)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive(
         "updates between checkpoints (resume point; 100: ~2 min of updates, what follows the last one is lost)", 100
     )
-    seed: int = non_negative("seed of batch sampling, initialisation and dropout", 0)
-    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
     precision: str = one_of(
         "matrix arithmetic of the DT, RTGP and ODT updates, offline and online: 'fp32', 'bf16' autocast "
         "(fp32 weights, losses and action distributions; README), or 'auto': bf16 where the device multiplies "
@@ -286,7 +320,7 @@ def offline_config(values: dict | None = None, **overrides) -> OfflineConfig:
 
 
 @dataclass(frozen=True)
-class OnlineConfig:
+class OnlineConfig(LoopConfig):
     """Online fine-tuning (Algorithm 1, the online loop) of OTOFRL and of the ODT baseline.
 
     The paper gives the replay size (10^5) and leaves the rest open; every choice below is a
@@ -324,11 +358,9 @@ class OnlineConfig:
     odt_init_temperature: float = positive("ODT's initial entropy temperature (online-dt: 0.1)", 0.1)
     odt_temperature_learning_rate: float = positive("Adam step size of ODT's log-temperature (online-dt: 1e-4)", 1e-4)
     eval_every: int = positive("iterations between validation rollouts (learning curves)", 20)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive(
         "iterations between checkpoints of a run that can be resumed (2: ~3 min of OTOFRL's at paper scale)", 2
     )
-    seed: int = non_negative("seed of sampling, exploration and dropout (models stay on offline.device)", 0)
 
 
 def online_config(values: dict | None = None, **overrides) -> OnlineConfig:
@@ -360,7 +392,7 @@ def online_variants(online: dict | None, ablations: dict | None) -> dict[str, On
 
 
 @dataclass(frozen=True)
-class CQLConfig:
+class CQLConfig(TrainerConfig):
     """Continuous CQL (Kumar et al. 2020) on D_p: SAC with twin critics and the conservative penalty.
 
     Defaults follow the CQL authors' D4RL locomotion settings where our paper is silent; the
@@ -401,14 +433,10 @@ class CQLConfig:
         "benchmark's 'CQL (rewards x10)' variant: CORL's antmaze scale, README)",
         1.0,
     )
-    eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive(
         "updates between checkpoints of a run that can be resumed (1000: ~4 min, the resume point tracked by git)",
         1_000,
     )
-    seed: int = non_negative("seed of initialisation, sampling and the policy's draws", 0)
-    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
 
 def cql_config(values: dict | None = None, **overrides) -> CQLConfig:
@@ -416,7 +444,7 @@ def cql_config(values: dict | None = None, **overrides) -> CQLConfig:
 
 
 @dataclass(frozen=True)
-class ValueRLConfig:
+class ValueRLConfig(TrainerConfig):
     """CrowdNav's value-network training of LSTM-RL and SARL (Chen et al. 2019, train.config).
 
     The values are CrowdNav's where the paper says "consistent with the original papers";
@@ -444,12 +472,9 @@ class ValueRLConfig:
     n_envs: int = positive("episodes explored in parallel, and demonstrations rolled out in parallel", 32)
     first_scenario: int = non_negative("first training-split scenario index of demonstrations and RL episodes", 200_000)
     eval_every: int = positive("RL episodes between validation rollouts (learning curve)", 1000)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint_every: int = positive(
         "RL episodes between checkpoints of a run that can be resumed (1000: ~8 min of LSTM-RL or SARL)", 1000
     )
-    seed: int = non_negative("seed of initialisation, sampling and exploration", 0)
-    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
 
 def value_rl_config(values: dict | None = None, **overrides) -> ValueRLConfig:
@@ -457,7 +482,7 @@ def value_rl_config(values: dict | None = None, **overrides) -> ValueRLConfig:
 
 
 @dataclass(frozen=True)
-class PPOConfig:
+class PPOConfig(TrainerConfig):
     """DS-RNN's PPO (Liu et al. 2021; their a2c-ppo-acktr settings) on the batched environment."""
 
     total_steps: int = positive("environment steps of training (the authors: 10^7; see README)", 1_000_000)
@@ -479,15 +504,12 @@ class PPOConfig:
     )
     first_scenario: int = non_negative("first training-split scenario index played", 300_000)
     eval_every: int = positive("updates between validation rollouts (learning curve)", 200)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
     checkpoint: str = one_of(
         "the model evaluated: the one with the best validation success, or the last",
         "best_validation",
         ("best_validation", "last"),
     )
     checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed (100: ~2 min)", 100)
-    seed: int = non_negative("seed of initialisation, sampling and mini-batches", 0)
-    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
     def check(self, section: str) -> None:
         if self.n_envs % self.minibatches:
@@ -509,6 +531,11 @@ class ResultsConfig:
     bootstrap_seed: int = non_negative("seed of the bootstrap; each method's draws also depend on its name", 0)
     failure_gallery: int = positive("OTOFRL's test collisions drawn with the distance to the nearest human", 6)
     gif_fps: int = positive("frames per second of the GIFs (one frame per 0.25 s step: 4 is real time)", 8)
+
+    @property
+    def intervals(self) -> dict:
+        """The interval settings ``results.method_row`` and ``results.load_rows`` take, by keyword."""
+        return {"confidence": self.confidence, "resamples": self.bootstrap_resamples, "seed": self.bootstrap_seed}
 
 
 def results_config(values: dict | None = None, **overrides) -> ResultsConfig:
@@ -620,7 +647,7 @@ def dataset_variants(section: dict | None) -> dict[str, DatasetVariantConfig]:
 
 
 @dataclass(frozen=True)
-class BCConfig:
+class BCConfig(TrainerConfig):
     """Behaviour cloning on a dataset's (s, a) pairs, mean squared error (the benchmark's BC rows).
 
     'BC (set)' reads the joint state through ``models.set_encoder`` (per-human network, mean and max
@@ -634,11 +661,6 @@ class BCConfig:
     human_hidden: int = positive("width of the set encoder's per-human network and of each pooled vector", 128)
     learning_rate: float = positive("Adam step size (CORL's BC: 3e-4)", 3e-4)
     standardize_states: bool = plain("standardise states by the dataset's mean and std", True)
-    eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 1_000)
-    seed: int = non_negative("seed of initialisation and sampling", 0)
-    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
 
 def bc_config(values: dict | None = None, **overrides) -> BCConfig:
@@ -646,7 +668,7 @@ def bc_config(values: dict | None = None, **overrides) -> BCConfig:
 
 
 @dataclass(frozen=True)
-class IQLConfig:
+class IQLConfig(TrainerConfig):
     """Implicit Q-learning (Kostrikov et al. 2022) on a dataset's transitions; CORL's defaults where not ours."""
 
     updates: int = positive("gradient steps (the benchmark sets its screening budget)", 3_000)
@@ -666,11 +688,6 @@ class IQLConfig:
     beta: float = positive("inverse temperature of the advantage weights exp(beta A) (CORL: 3)", 3.0)
     max_weight: float = positive("advantage weights are clipped here (CORL's exp_adv_max: 100)", 100.0)
     standardize_states: bool = plain("standardise states by the dataset's mean and std (CORL's normalize)", True)
-    eval_every: int = positive("updates between validation rollouts (learning curve)", 1_000)
-    eval_episodes: int = positive("validation scenarios per learning-curve point", 100)
-    checkpoint_every: int = positive("updates between checkpoints of a run that can be resumed", 1_000)
-    seed: int = non_negative("seed of initialisation, sampling and the policy's draws", 0)
-    device: str = one_of("'auto': CUDA when present, else CPU", "auto", ("auto", "cpu", "cuda"))
 
 
 def iql_config(values: dict | None = None, **overrides) -> IQLConfig:
@@ -690,3 +707,74 @@ class BenchmarkConfig:
 
 def benchmark_config(values: dict | None = None, **overrides) -> BenchmarkConfig:
     return from_dict(BenchmarkConfig, values, "benchmark", overrides)
+
+
+@dataclass(frozen=True)
+class Params:
+    """params.yaml parsed once: every section validated into its dataclass, ``ablations`` into OTOFRL's
+    variants and ``datasets`` into the benchmark's. Notebooks, ``methods`` and the benchmark pass it
+    around and read ``params.sim``, ``params.offline``... rather than parse a section again at each use."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    offline: OfflineConfig = field(default_factory=OfflineConfig)
+    evaluation: EvalConfig = field(default_factory=EvalConfig)
+    online: OnlineConfig = field(default_factory=OnlineConfig)  # OTOFRL's (and ODT's) online phase
+    cql: CQLConfig = field(default_factory=CQLConfig)
+    value_rl: ValueRLConfig = field(default_factory=ValueRLConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    ablations: dict[str, OnlineConfig] = field(default_factory=dict)  # name -> ``online`` with its overrides
+    results: ResultsConfig = field(default_factory=ResultsConfig)
+    realworld: RealWorldConfig = field(default_factory=RealWorldConfig)
+    datasets: dict[str, DatasetVariantConfig] = field(default_factory=dict)
+    benchmark: BenchmarkConfig = field(default_factory=BenchmarkConfig)
+    bc: BCConfig = field(default_factory=BCConfig)
+    iql: IQLConfig = field(default_factory=IQLConfig)
+
+    @classmethod
+    def of(cls, sections: dict | None = None, **named: dict) -> Params:
+        """From params.yaml's sections as a dict (``load_params``) and/or by name (a notebook's parameters).
+
+        A section left out, or a key left out of one, takes the dataclass's default; ``ablations`` and
+        ``datasets`` left out take the tables ``ABLATIONS`` and ``DATASET_VARIANTS`` (given: only the entries
+        given). An unknown section fails naming it and the known ones.
+        """
+        sections = {**(sections or {}), **named}
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(sections) - set(known))
+        if unknown:
+            raise ConfigError(f"unknown section(s) {unknown} of params.yaml; known: {known}")
+        variants = online_variants(sections.get("online"), sections.get("ablations", ABLATIONS))
+        built = {
+            name: from_dict(kind, sections.get(name), name)
+            for name, kind in (
+                ("sim", SimConfig),
+                ("dataset", DatasetConfig),
+                ("offline", OfflineConfig),
+                ("evaluation", EvalConfig),
+                ("cql", CQLConfig),
+                ("value_rl", ValueRLConfig),
+                ("ppo", PPOConfig),
+                ("results", ResultsConfig),
+                ("realworld", RealWorldConfig),
+                ("benchmark", BenchmarkConfig),
+                ("bc", BCConfig),
+                ("iql", IQLConfig),
+            )
+        }
+        return cls(
+            **built,
+            online=variants.pop("OTOFRL"),
+            ablations=variants,
+            datasets=dataset_variants(sections.get("datasets", DATASET_VARIANTS)),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> Params:
+        """The parameters of the params.yaml at ``path``."""
+        return cls.of(load_params(path))
+
+    @property
+    def online_variants(self) -> dict[str, OnlineConfig]:
+        """OTOFRL's online config, then each ablation's, by name (notebook 03's runs)."""
+        return {"OTOFRL": self.online, **self.ablations}

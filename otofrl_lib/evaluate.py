@@ -9,9 +9,6 @@ consumed in training, offline dataset plus online interaction, in units of
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -125,61 +122,3 @@ def measure(
 def write_metrics(path: str | Path, evaluation: Evaluation) -> Path:
     """The method's metrics JSON (atomic)."""
     return write_json_atomic(path, evaluation.to_json())
-
-
-def load_summary(path: str | Path) -> tuple[str, dict]:
-    """(method, summary) from a metrics JSON written by ``write_metrics``."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"metrics file not found: {path} (run the stage that writes it)")
-    try:
-        data = json.loads(path.read_text())
-        return data["method"], data["summary"]
-    except (json.JSONDecodeError, KeyError) as err:
-        raise ValueError(f"{path}: not a metrics file written by evaluate.write_metrics ({err})") from err
-
-
-_COLUMNS = (
-    ("Success", "success_rate", "pct"),
-    ("Collision", "collision_rate", "pct"),
-    ("Time", "navigation_time", "2f"),
-    ("Reward", "reward", "4f"),
-    ("Efficiency", "efficiency", "3f"),
-)
-
-
-def _fmt(value, kind: str) -> str:
-    if value is None or (isinstance(value, float) and np.isnan(value)):
-        return ""
-    return f"{100 * value:.1f}%" if kind == "pct" else format(value, f".{kind}")
-
-
-def results_table(summaries: dict[str, dict], ablations: tuple[str, ...] = ()) -> tuple[str, str]:
-    """Table II layout, ours beside the paper's: (Markdown, CSV).
-
-    Rows in the paper's order, then the ``ablations`` (variants the paper has no row for,
-    e.g. the offline DT conditioned on the RTGP) in the order given.
-    """
-    unknown = sorted(set(summaries) - set(PAPER_METHODS) - set(ablations))
-    if unknown:
-        raise ValueError(f"unknown method name(s) {unknown}; allowed: {list(PAPER_METHODS)} or declared ablations")
-    names = [m for m in PAPER_METHODS if m in summaries] + [m for m in ablations if m in summaries]
-    no_paper_row = (None,) * len(_COLUMNS)
-    header = ["Method"] + [c for c, _, _ in _COLUMNS] + [f"{c} (paper)" for c, _, _ in _COLUMNS]
-    rows = []
-    for m in names:
-        ours = [_fmt(summaries[m].get(key), kind) for _, key, kind in _COLUMNS]
-        paper = [_fmt(v, kind) for v, (_, _, kind) in zip(PAPER_TABLE2.get(m, no_paper_row), _COLUMNS)]
-        rows.append([m] + ours + paper)
-    md = (
-        "\n".join(
-            ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
-        )
-        + "\n"
-    )
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["method"] + [k for _, k, _ in _COLUMNS] + [f"paper_{k}" for _, k, _ in _COLUMNS])
-    for m in names:
-        writer.writerow([m] + [summaries[m].get(k) for _, k, _ in _COLUMNS] + list(PAPER_TABLE2.get(m, no_paper_row)))
-    return md, buf.getvalue()

@@ -20,17 +20,7 @@ from pathlib import Path
 import torch
 
 from otofrl_lib import config
-from otofrl_lib.config import (
-    cql_config,
-    dataset_config,
-    eval_config,
-    load_params,
-    offline_config,
-    online_variants,
-    ppo_config,
-    sim_config,
-    value_rl_config,
-)
+from otofrl_lib.config import Params
 from otofrl_lib.data import dataset as offline_dataset
 from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.models.dsrnn import DSRNN
@@ -56,8 +46,8 @@ class Method:
     name: str
     stage: str  # the DVC stage that trains it and tests it on the test scenarios
     checkpoint: str | None  # its tracked checkpoint, relative to the repository root (None: nothing trained)
-    build: Callable[[dict | None, dict, Path], Policy]  # (checkpoint state or None, params, output root) -> policy
-    train: Callable[[dict, Path, bool], TrainingRun] | None = None  # notebook 04's baselines: (params, root, progress)
+    build: Callable[[dict | None, Params, Path], Policy]  # (checkpoint state or None, params, output root) -> policy
+    train: Callable[[Params, Path, bool], TrainingRun] | None = None  # notebook 04's: (params, root, progress)
     losses: tuple[str, ...] = ()  # the training losses its history records, as notebook 04 draws them
 
     @property
@@ -69,39 +59,37 @@ class Method:
 # --- policies from checkpoints -------------------------------------------------------------------
 
 
-def _orca(_, params: dict, root: Path) -> Policy:
-    return OrcaPolicy.from_sim(
-        sim_config(params.get("sim")), safety_space=dataset_config(params.get("dataset")).safety_space
-    )
+def _orca(_, params: Params, root: Path) -> Policy:
+    return OrcaPolicy.from_sim(params.sim, safety_space=params.dataset.safety_space)
 
 
-def _offline_models(state: dict, params: dict):
-    sim, off = sim_config(params.get("sim")), offline_config(params.get("offline"))
+def _offline_models(state: dict, params: Params):
+    sim, off = params.sim, params.offline
     dt, rtgp = offline.build_models(off, sim)
     dt.load_state_dict(state["dt"]), rtgp.load_state_dict(state["rtgp"])
     return dt.eval(), rtgp.eval(), float(state["target_return"]), sim, off
 
 
-def _dt(state: dict, params: dict, root: Path) -> Policy:
+def _dt(state: dict, params: Params, root: Path) -> Policy:
     dt, _, target, sim, off = _offline_models(state, params)
     return DecisionTransformerPolicy(dt, max_steps=sim.max_steps, gamma=off.gamma, target_return=target, name="DT")
 
 
-def _dt_rtgp(state: dict, params: dict, root: Path) -> Policy:
+def _dt_rtgp(state: dict, params: Params, root: Path) -> Policy:
     dt, rtgp, _, sim, off = _offline_models(state, params)
     return DecisionTransformerPolicy(dt, max_steps=sim.max_steps, gamma=off.gamma, rtg_predictor=rtgp, name="DT+RTGP")
 
 
-def _offline_state(params: dict, root: Path) -> dict:
+def _offline_state(params: Params, root: Path) -> dict:
     """The finished pre-training run under ``root`` the online methods started from (its target return)."""
-    sim, off = sim_config(params.get("sim")), offline_config(params.get("offline"))
-    return offline.checkpointer((root / OFFLINE_CHECKPOINT).parent, off, sim, torch.device("cpu")).read()
+    run_dir = (root / OFFLINE_CHECKPOINT).parent
+    return offline.checkpointer(run_dir, params.offline, params.sim, torch.device("cpu")).read()
 
 
-def _otofrl(name: str) -> Callable[[dict, dict, Path], Policy]:
-    def build(state: dict, params: dict, root: Path) -> Policy:
+def _otofrl(name: str) -> Callable[[dict, Params, Path], Policy]:
+    def build(state: dict, params: Params, root: Path) -> Policy:
         dt, rtgp, target, sim, off = _offline_models(_offline_state(params, root), params)
-        cfg = online_variants(params.get("online"), params.get("ablations"))[name]
+        cfg = params.online_variants[name]
         learner = online.OtofrlLearner(dt, rtgp, cfg, off, target_return=target, max_steps=sim.max_steps, name=name)
         learner.load_training_state(state["learner"])
         return learner.evaluator()
@@ -109,9 +97,8 @@ def _otofrl(name: str) -> Callable[[dict, dict, Path], Policy]:
     return build
 
 
-def _odt(state: dict, params: dict, root: Path) -> Policy:
-    sim, off = sim_config(params.get("sim")), offline_config(params.get("offline"))
-    on = online_variants(params.get("online"), params.get("ablations"))["OTOFRL"]
+def _odt(state: dict, params: Params, root: Path) -> Policy:
+    sim, off, on = params.sim, params.offline, params.online
     model = odt.build_odt(off, on, sim)
     model.load_state_dict(state["learner"]["odt"])
     learner = odt.OdtLearner(
@@ -126,75 +113,68 @@ def _odt(state: dict, params: dict, root: Path) -> Policy:
     return learner.evaluator()
 
 
-def _value(name: str) -> Callable[[dict, dict, Path], Policy]:
-    def build(state: dict, params: dict, root: Path) -> Policy:
+def _value(name: str) -> Callable[[dict, Params, Path], Policy]:
+    def build(state: dict, params: Params, root: Path) -> Policy:
         network = value_rl.build_value(name)
         network.load_state_dict(state["value"])
-        return ValuePolicy(
-            network.eval(), sim_config(params.get("sim")), value_rl_config(params.get("value_rl")).gamma, name=name
-        )
+        return ValuePolicy(network.eval(), params.sim, params.value_rl.gamma, name=name)
 
     return build
 
 
-def _ds_rnn(state: dict, params: dict, root: Path) -> Policy:
+def _ds_rnn(state: dict, params: Params, root: Path) -> Policy:
     model = DSRNN()
     model.load_state_dict(ppo.selected_weights(state["model"], state["best"]))
-    return ppo.RecurrentPolicy(model.eval(), sim_config(params.get("sim")).n_humans)
+    return ppo.RecurrentPolicy(model.eval(), params.sim.n_humans)
 
 
-def _cql(state: dict, params: dict, root: Path) -> Policy:
-    sim, cfg = sim_config(params.get("sim")), cql_config(params.get("cql"))
+def _cql(state: dict, params: Params, root: Path) -> Policy:
+    sim, cfg = params.sim, params.cql
     learner = cql.CQL(cfg, state["identity"]["state_dim"], state["identity"]["act_dim"], sim.v_max, torch.device("cpu"))
     learner.load_state_dict(state["learner"])
     return learner.policy()
 
 
-def _expected_identity(name: str, params: dict) -> tuple[dict, tuple[str, ...]]:
+def _expected_identity(name: str, params: Params) -> tuple[dict, tuple[str, ...]]:
     """What ``name``'s checkpoint must hold as identity under ``params``, and the keys not compared (the
     starting weights and data sizes a run recorded, which only the runs before it could recompute)."""
-    sim, off = sim_config(params.get("sim")), offline_config(params.get("offline"))
     if name in ("DT", "DT+RTGP"):
-        return offline.run_identity(off, sim), ()
+        return offline.run_identity(params.offline, params.sim), ()
     if name in ("OTOFRL", "ODT") or name.startswith("OTOFRL ("):
-        cfg = online_variants(params.get("online"), params.get("ablations"))["OTOFRL" if name == "ODT" else name]
+        cfg = params.online_variants["OTOFRL" if name == "ODT" else name]
         return resume_identity(cfg, method=name, start=None, n_offline_episodes=None), ("start", "n_offline_episodes")
     if name in ("LSTM-RL", "SARL"):
-        return value_rl.run_identity(name, value_rl_config(params.get("value_rl")), sim), ()
+        return value_rl.run_identity(name, params.value_rl, params.sim), ()
     if name == "DS-RNN":
-        return ppo.run_identity(ppo_config(params.get("ppo")), sim), ()
+        return ppo.run_identity(params.ppo, params.sim), ()
     sizes = ("transitions", "state_dim", "act_dim")  # of the dataset it trained on
-    return resume_identity(cql_config(params.get("cql")), **dict.fromkeys(sizes)), sizes
+    return resume_identity(params.cql, **dict.fromkeys(sizes)), sizes
 
 
 # --- the four baselines of notebook 04 ------------------------------------------------------------
 
 
-def _validation(cfg):
-    return eval_config(split="val", n_episodes=cfg.eval_episodes, batch_size=cfg.eval_episodes)
-
-
-def _train_cql(params: dict, root: Path, progress: bool) -> TrainingRun:
-    cfg = cql_config(params.get("cql"))
-    episodes = offline_dataset.load(dataset_config(params.get("dataset")).dataset_id, minari_root(root))
+def _train_cql(params: Params, root: Path, progress: bool) -> TrainingRun:
+    cfg = params.cql
+    episodes = offline_dataset.load(params.dataset.dataset_id, minari_root(root))
     return cql.train_cql(
         flat_transitions(episodes),
-        sim_config(params.get("sim")),
+        params.sim,
         cfg,
         checkpoint=root / METHODS["CQL"].checkpoint,
-        validation=_validation(cfg),
+        validation=cfg.validation,
         progress=progress,
     )
 
 
-def _train_value(name: str) -> Callable[[dict, Path, bool], TrainingRun]:
-    def train(params: dict, root: Path, progress: bool) -> TrainingRun:
-        cfg = value_rl_config(params.get("value_rl"))
+def _train_value(name: str) -> Callable[[Params, Path, bool], TrainingRun]:
+    def train(params: Params, root: Path, progress: bool) -> TrainingRun:
+        cfg = params.value_rl
         return value_rl.train_value_rl(
             name,
-            sim_config(params.get("sim")),
+            params.sim,
             cfg,
-            validation=_validation(cfg),
+            validation=cfg.validation,
             checkpoint=root / METHODS[name].checkpoint,
             progress=progress,
         )
@@ -202,12 +182,12 @@ def _train_value(name: str) -> Callable[[dict, Path, bool], TrainingRun]:
     return train
 
 
-def _train_ds_rnn(params: dict, root: Path, progress: bool) -> TrainingRun:
-    cfg = ppo_config(params.get("ppo"))
+def _train_ds_rnn(params: Params, root: Path, progress: bool) -> TrainingRun:
+    cfg = params.ppo
     return ppo.train_ppo(
-        sim_config(params.get("sim")),
+        params.sim,
         cfg,
-        validation=_validation(cfg),
+        validation=cfg.validation,
         checkpoint=root / METHODS["DS-RNN"].checkpoint,
         progress=progress,
     )
@@ -257,16 +237,16 @@ def method(name: str) -> Method:
 
 
 def load_policy(
-    name: str, checkpoint: str | Path | None = None, *, params: dict | None = None, root: str | Path | None = None
+    name: str, checkpoint: str | Path | None = None, *, params: Params | None = None, root: str | Path | None = None
 ) -> Policy:
-    """The policy of method ``name`` from ``checkpoint``, built with ``params`` (the sections of
-    params.yaml; default: the repository's). ``root``: where the pipeline's outputs are (default: the
+    """The policy of method ``name`` from ``checkpoint``, built with ``params`` (default: the
+    repository's params.yaml). ``root``: where the pipeline's outputs are (default: the
     repository root); ``checkpoint`` defaults to the method's under it, and the online methods read
     their pre-training's target return there. The checkpoint is refused, naming the keys, if it was
     trained under other settings."""
     entry = method(name)
     root = repo_root() if root is None else Path(root)
-    params = load_params(repo_root() / "params.yaml") if params is None else params
+    params = Params.load(repo_root() / "params.yaml") if params is None else params
     if entry.checkpoint is None:
         return entry.build(None, params, root)
     path = Path(checkpoint) if checkpoint is not None else root / entry.checkpoint
@@ -276,7 +256,7 @@ def load_policy(
     return entry.build(read_checkpoint(path, wanted, torch.device("cpu"), name, ignore=ignore), params, root)
 
 
-def train_baseline(name: str, params: dict, root: str | Path, *, progress: bool = True) -> TrainingRun:
+def train_baseline(name: str, params: Params, root: str | Path, *, progress: bool = True) -> TrainingRun:
     """Train baseline ``name`` (one of ``BASELINES``) under ``params``, its checkpoint under ``root``:
     resumed if a run was interrupted, returned as it is if it finished."""
     entry = method(name)

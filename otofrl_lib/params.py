@@ -9,7 +9,6 @@ pipeline, change it there and run ``python -m otofrl_lib.params`` (``--check``: 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import textwrap
 from pathlib import Path
@@ -64,7 +63,7 @@ def _comment(text: str, indent: str) -> list[str]:
 
 def _dataclass_section(name: str, cls: type) -> list[str]:
     lines = _comment(cls.__doc__.strip().splitlines()[0], "") + [f"{name}:"]
-    for f in dataclasses.fields(cls):
+    for f in config.section_fields(cls):
         lines += _comment(f.metadata["doc"], "  ")
         lines.append(f"  {f.name}: {_scalar(f.default)}")
     return lines

@@ -8,7 +8,7 @@ import yaml
 
 from otofrl_lib import methods
 from otofrl_lib.benchmark import datasets
-from otofrl_lib.config import DatasetVariantConfig, dataset_config, dataset_variants, sim_config
+from otofrl_lib.config import DatasetVariantConfig, Params, dataset_config, dataset_variants, sim_config
 from otofrl_lib.data import dataset as paper_dataset
 from otofrl_lib.paths import minari_root
 from otofrl_lib.policies import OrcaPolicy
@@ -112,12 +112,12 @@ def test_build_reads_the_paper_dataset_and_refuses_unknown_names(tmp_path):
     small = {"n_episodes": 6, "batch_size": 6}
     ds = dataset_config(small)
     paper_dataset.write(paper_dataset.collect(SIM, ds, progress=False), SIM, ds, minari_root(tmp_path))
-    episodes, card = datasets.build(datasets.PAPER, {"dataset": small}, tmp_path)
+    episodes, card = datasets.build(datasets.PAPER, Params.of(dataset=small), tmp_path)
     assert len(episodes) == 6 and card["shares"][0]["behaviour"] == "ORCA (safety 0.02 m)"
     with pytest.raises(ValueError, match="unknown benchmark dataset 'orca-typo'; known: orca, orca-noisy"):
-        datasets.build("orca-typo", {"datasets": {"orca-noisy": {}}}, tmp_path)
+        datasets.build("orca-typo", Params.of(datasets={"orca-noisy": {}}), tmp_path)
     variant = {"orca-noisy": {"action_noise": 0.1, "transitions": 120, "batch_size": 8, "dataset_id": "test/noisy-v1"}}
-    episodes, card = datasets.build("orca-noisy", {"datasets": variant}, tmp_path)
+    episodes, card = datasets.build("orca-noisy", Params.of(datasets=variant), tmp_path)
     assert card["config"] == dataset_variants(variant)["orca-noisy"] and card["table1"]["transitions"] >= 120
 
 
@@ -131,11 +131,11 @@ def test_the_stored_dataset_is_read_back_while_its_settings_hold_and_collected_a
     stored = json.loads(card_file.read_text())
     assert stored["card"] == json.loads(json.dumps(printed, default=vars)) and stored["settings"]["sim"] == vars(SIM)
     files = {f: f.stat().st_mtime_ns for f in minari_root(tmp_path).rglob("*") if f.is_file()}
-    episodes, card = datasets.build("orca-noisy", {"datasets": variant}, tmp_path)
+    episodes, card = datasets.build("orca-noisy", Params.of(datasets=variant), tmp_path)
     assert card == stored["card"] and sum(len(ep["actions"]) for ep in episodes) == card["table1"]["transitions"]
     assert {f: f.stat().st_mtime_ns for f in files} == files  # read, not collected again
     variant["orca-noisy"]["action_noise"] = 0.2
-    _, card = datasets.build("orca-noisy", {"datasets": variant}, tmp_path)
+    _, card = datasets.build("orca-noisy", Params.of(datasets=variant), tmp_path)
     assert card["config"].action_noise == 0.2
     assert json.loads(card_file.read_text())["settings"]["dataset"]["action_noise"] == 0.2
 

@@ -3,7 +3,7 @@
 import pytest
 
 from otofrl_lib.benchmark import datasets, online
-from otofrl_lib.config import DatasetVariantConfig, benchmark_config, eval_config, sim_config
+from otofrl_lib.config import DatasetVariantConfig, Params, eval_config, sim_config
 from otofrl_lib.policies import OrcaPolicy
 from otofrl_lib.train.common import CheckpointError
 
@@ -13,6 +13,6 @@ SIM = sim_config()
 def test_online_runs_need_the_screening_pre_training_and_known_names(tmp_path):
     episodes = datasets.collect(DatasetVariantConfig(transitions=100, batch_size=4), SIM, progress=False)[0]
     with pytest.raises(CheckpointError, match=f"no offline checkpoint at {tmp_path}/dt_flat/offline.pt"):
-        online.pretrained(episodes, SIM, {}, benchmark_config(), tmp_path)
+        online.pretrained(episodes, Params(), tmp_path)
     with pytest.raises(ValueError, match=r"unknown online run\(s\) \['OTOFRL \(typo\)'\]; known: OTOFRL, ODT"):
-        online.finetune(None, SIM, {}, tmp_path, eval_config(), OrcaPolicy(), runs=("OTOFRL (typo)",))
+        online.finetune(None, Params(), tmp_path, eval_config(), OrcaPolicy(), runs=("OTOFRL (typo)",))

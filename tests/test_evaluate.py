@@ -72,24 +72,9 @@ def test_efficiency_and_metrics_file(tmp_path):
     )
     assert result.summary["efficiency"] == pytest.approx(result.summary["reward"] / 2)
     path = ev.write_metrics(tmp_path / "orca.json", result)
-    method, summary = ev.load_summary(path)
-    assert method == "ORCA" and summary == json.loads(path.read_text())["summary"]
-    assert len(json.loads(path.read_text())["per_episode"]["return"]) == 40
-    with pytest.raises(FileNotFoundError, match="nope.json"):
-        ev.load_summary(tmp_path / "nope.json")
-
-
-def test_results_table_layout_and_unknown_method():
-    summary = {"success_rate": 0.5, "collision_rate": 0.25, "navigation_time": 10.0, "reward": 0.4, "efficiency": None}
-    md, csv_text = ev.results_table({"ORCA": summary, "DT": summary | {"efficiency": 0.1}})
-    lines = md.strip().splitlines()
-    assert lines[2].startswith("| ORCA | 50.0% | 25.0% | 10.00 | 0.4000 |  | 61.2% |")
-    assert lines[3].startswith("| DT |")  # the paper's row order
-    assert csv_text.splitlines()[0].startswith("method,success_rate")
-    with pytest.raises(ValueError, match="unknown method name.*allowed"):
-        ev.results_table({"PPO": summary})
-    md, _ = ev.results_table({"DT+RTGP": summary, "ORCA": summary}, ablations=("DT+RTGP",))
-    assert md.strip().splitlines()[-1].startswith("| DT+RTGP | 50.0% |") and md.count("61.2%") == 1
+    written = json.loads(path.read_text())
+    assert written["method"] == "ORCA" and written["summary"] == json.loads(json.dumps(result.summary))
+    assert len(written["per_episode"]["return"]) == 40
 
 
 def test_bad_evaluation_parameters_name_the_key():

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from otofrl_lib import methods
-from otofrl_lib.config import eval_config, load_params, sim_config
+from otofrl_lib.config import Params, eval_config, load_params
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.paths import repo_root
 from otofrl_lib.train.common import CheckpointError
 
 ROOT = repo_root()
-PARAMS = load_params(ROOT / "params.yaml")
+PARAMS = Params.load(ROOT / "params.yaml")
 SCENARIOS = 4  # the first test scenarios, replayed against the tracked per-episode results
 
 
@@ -43,9 +43,7 @@ def test_a_tracked_checkpoint_replays_its_tracked_test_results(name):
     tracked = json.loads((ROOT / entry.metrics).read_text())
     policy = methods.load_policy(name)
     assert policy.name == tracked["method"] == name
-    result = evaluate(
-        policy, sim_config(PARAMS["sim"]), eval_config(n_episodes=SCENARIOS, batch_size=SCENARIOS), progress=False
-    )
+    result = evaluate(policy, PARAMS.sim, eval_config(n_episodes=SCENARIOS, batch_size=SCENARIOS), progress=False)
     assert result.scenario_seeds.tolist() == tracked["scenario_seeds"][:SCENARIOS]
     for key, values in result.per_episode.items():
         expected = tracked["per_episode"][key][:SCENARIOS]
@@ -56,7 +54,8 @@ def test_a_tracked_checkpoint_replays_its_tracked_test_results(name):
 
 
 def test_a_checkpoint_of_other_settings_is_refused():
-    other = {**PARAMS, "offline": {**PARAMS["offline"], "hidden": 64}}
+    sections = load_params(ROOT / "params.yaml")
+    other = Params.of(sections, offline={**sections["offline"], "hidden": 64})
     with pytest.raises(CheckpointError, match="hidden: checkpoint 128 vs config 64"):
         methods.load_policy("DT", params=other)
     with pytest.raises(FileNotFoundError, match="run `dvc repro sarl` first"):

@@ -137,18 +137,14 @@ def test_the_generated_pipeline_table_is_the_tracked_records():
 
 def test_the_generated_table_is_the_tracked_metrics():
     """figures/table2.md is what the registry's tracked metrics give under params.yaml (no stale table)."""
-    from otofrl_lib.config import eval_config, load_params, results_config
+    from otofrl_lib.config import Params
 
-    params = load_params(ROOT / "params.yaml")
-    cfg = results_config(params["results"])
+    params = Params.load(ROOT / "params.yaml")
     rows = results.load_rows(
-        {name: ROOT / m.metrics for name, m in methods.METHODS.items()},
-        confidence=cfg.confidence,
-        resamples=cfg.bootstrap_resamples,
-        seed=cfg.bootstrap_seed,
+        {name: ROOT / m.metrics for name, m in methods.METHODS.items()}, **params.results.intervals
     )
     assert (ROOT / "figures" / "table2.md").read_text() == results.markdown(
-        rows, cfg.confidence, eval_config(params["evaluation"]).efficiency_unit
+        rows, params.results.confidence, params.evaluation.efficiency_unit
     )
 
 
@@ -170,25 +166,17 @@ def test_showcase_scenarios_follow_their_rules():
 
 
 def test_the_real_world_table_is_the_tracked_replay():
-    from otofrl_lib.config import eval_config, load_params, results_config
+    from otofrl_lib.config import Params
 
-    params = load_params(ROOT / "params.yaml")
-    cfg = results_config(params["results"])
+    params = Params.load(ROOT / "params.yaml")
+    cfg = params.results
     real_world = json.loads((ROOT / "data" / "metrics" / "real_world.json").read_text())
     assert sorted(real_world["methods"]) == sorted(methods.METHODS), "every method played the real-world windows"
-    rows = [
-        results.method_row(
-            real_world["methods"][name],
-            confidence=cfg.confidence,
-            resamples=cfg.bootstrap_resamples,
-            seed=cfg.bootstrap_seed,
-        )
-        for name in methods.METHODS
-    ]
+    rows = [results.method_row(real_world["methods"][name], **cfg.intervals) for name in methods.METHODS]
     assert (ROOT / "figures" / "table_real_world.md").read_text() == results.markdown(
         rows,
         cfg.confidence,
-        eval_config(params["evaluation"]).efficiency_unit,
+        params.evaluation.efficiency_unit,
         paper={},
         episodes_are=f"windows of {real_world['trajectories']}",
     )
@@ -307,17 +295,10 @@ def test_the_stages_of_a_benchmark_notebook_share_one_row_that_counts_those_run(
 def test_the_benchmark_table_is_the_records_of_the_stages_that_ran():
     from otofrl_lib.benchmark import datasets as benchmark_datasets
     from otofrl_lib.benchmark import table as benchmark_table
-    from otofrl_lib.config import load_params, results_config
+    from otofrl_lib.config import Params
 
-    params = load_params(ROOT / "params.yaml")
-    cfg = results_config(params["results"])
-    summary = benchmark_table.summary(
-        ROOT,
-        benchmark_datasets.names(params),
-        confidence=cfg.confidence,
-        resamples=cfg.bootstrap_resamples,
-        seed=cfg.bootstrap_seed,
-    )
+    params = Params.load(ROOT / "params.yaml")
+    summary = benchmark_table.summary(ROOT, benchmark_datasets.names(params), **params.results.intervals)
     assert json.loads((ROOT / "data" / "metrics" / "benchmark.json").read_text()) == json.loads(json.dumps(summary))
     assert (ROOT / "figures" / "benchmark.md").read_text() == benchmark_table.markdown(summary)
 

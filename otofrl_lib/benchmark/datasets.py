@@ -26,16 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from otofrl_lib import methods
-from otofrl_lib.config import (
-    ConfigError,
-    DatasetVariantConfig,
-    SimConfig,
-    dataset_config,
-    dataset_variants,
-    load_params,
-    sim_config,
-    value_rl_config,
-)
+from otofrl_lib.config import ConfigError, DatasetVariantConfig, Params, SimConfig, value_rl_config
 from otofrl_lib.data import dataset as paper_dataset
 from otofrl_lib.data import minari_store, stats
 from otofrl_lib.io import read_json, write_json_atomic
@@ -50,9 +41,9 @@ from otofrl_lib.sim.env import CircleCrossingEnv
 PAPER = "orca"  # the paper's dataset (params.yaml's ``dataset`` section) as the benchmark names it
 
 
-def names(params: dict) -> list[str]:
-    """Every dataset of the benchmark: the paper's, then ``params['datasets']``'s in their order."""
-    return [PAPER, *dataset_variants(params.get("datasets"))]
+def names(params: Params) -> list[str]:
+    """Every dataset of the benchmark: the paper's, then ``params.datasets`` in their order."""
+    return [PAPER, *params.datasets]
 
 
 def behaviour(
@@ -174,12 +165,11 @@ def card_markdown(card: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def settings(name: str, params: dict) -> DatasetVariantConfig:
-    """The settings of benchmark dataset ``name`` (one of ``params['datasets']``), or an error naming the known ones."""
-    variants = dataset_variants(params.get("datasets"))
-    if name not in variants:
-        raise ValueError(f"unknown benchmark dataset {name!r}; known: {', '.join([PAPER, *variants])}")
-    return variants[name]
+def settings(name: str, params: Params) -> DatasetVariantConfig:
+    """The settings of benchmark dataset ``name`` (one of ``params.datasets``), or an error naming the known ones."""
+    if name not in params.datasets:
+        raise ValueError(f"unknown benchmark dataset {name!r}; known: {', '.join(names(params))}")
+    return params.datasets[name]
 
 
 def card_path(variant: DatasetVariantConfig, root: Path) -> Path:
@@ -192,11 +182,11 @@ def _settings_json(variant: DatasetVariantConfig, sim: SimConfig) -> dict:
     return json.loads(json.dumps({"dataset": variant, "sim": sim}, default=vars))
 
 
-def store(name: str, params: dict, root: Path, *, progress: bool = True) -> dict:
-    """Collect benchmark dataset ``name`` (one of ``params['datasets']``), store it under the output ``root``
+def store(name: str, params: Params, root: Path, *, progress: bool = True) -> dict:
+    """Collect benchmark dataset ``name`` (one of ``params.datasets``), store it under the output ``root``
     as a Minari dataset with its card beside it (each written atomically), and return the card. The SARL
     behaviour is the tracked SARL policy (``methods.load_policy``)."""
-    variant, sim = settings(name, params), sim_config(params.get("sim"))
+    variant, sim = settings(name, params), params.sim
     sarl = methods.load_policy("SARL") if variant.behaviour == "sarl" else None
     collected, shares = collect(variant, sim, sarl=sarl, progress=progress)
     write(collected, variant, shares, sim, minari_root(root))
@@ -205,14 +195,14 @@ def store(name: str, params: dict, root: Path, *, progress: bool = True) -> dict
     return stored
 
 
-def build(name: str, params: dict, root: Path, *, progress: bool = True) -> tuple[list[dict], dict]:
+def build(name: str, params: Params, root: Path, *, progress: bool = True) -> tuple[list[dict], dict]:
     """The episodes of benchmark dataset ``name`` and its card, under the output ``root``: the paper's
-    (``PAPER``), read as the dataset stage wrote it, or one of ``params['datasets']``: read as ``store``
+    (``PAPER``), read as the dataset stage wrote it, or one of ``params.datasets``: read as ``store``
     wrote it when its card has these settings (the ``benchmark_dataset`` stage's), else collected and
     stored first."""
-    sim = sim_config(params.get("sim"))
+    sim = params.sim
     if name == PAPER:
-        ds = dataset_config(params.get("dataset"))
+        ds = params.dataset
         episodes = load(name, params, root)
         shares = [
             {
@@ -231,11 +221,11 @@ def build(name: str, params: dict, root: Path, *, progress: bool = True) -> tupl
     return load(name, params, root), stored["card"]
 
 
-def load(name: str, params: dict, root: Path) -> list[dict]:
+def load(name: str, params: Params, root: Path) -> list[dict]:
     """The stored episodes of benchmark dataset ``name`` under the output ``root``, as ``build`` wrote them
     (the paper's as the dataset stage did): what a later stage reads."""
     if name == PAPER:
-        return paper_dataset.load(dataset_config(params.get("dataset")).dataset_id, minari_root(root))
+        return paper_dataset.load(params.dataset.dataset_id, minari_root(root))
     return minari_store.load_episodes(settings(name, params).dataset_id, root=minari_root(root))
 
 
@@ -251,7 +241,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     args = parser.parse_args(argv)
     try:
-        params = load_params(args.params)
+        params = Params.load(args.params)
         settings(args.name, params)
     except (ConfigError, ValueError, OSError) as error:
         parser.error(str(error))

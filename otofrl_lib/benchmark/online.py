@@ -17,7 +17,7 @@ from pathlib import Path
 from otofrl_lib import diagnostics, evaluate
 from otofrl_lib.benchmark import screen
 from otofrl_lib.benchmark.table import ONLINE_RUNS
-from otofrl_lib.config import BenchmarkConfig, EvalConfig, OfflineConfig, SimConfig, eval_config, online_variants
+from otofrl_lib.config import EvalConfig, OfflineConfig, Params
 from otofrl_lib.data import minari_store
 from otofrl_lib.data.windows import TrajectoryWindows
 from otofrl_lib.methods import slug
@@ -42,12 +42,10 @@ class Pretrained:
     transitions: int  # the whole dataset: U of the offline phase
 
 
-def pretrained(
-    episodes: list[dict], sim: SimConfig, params: dict, bench: BenchmarkConfig, screen_dir: Path
-) -> Pretrained:
+def pretrained(episodes: list[dict], params: Params, screen_dir: Path) -> Pretrained:
     """The flat DT, its RTGP and fixed target from the finished screening run in ``screen_dir`` (refused, naming
     the keys, if it ran under other settings or did not finish), with the windows it trained on."""
-    cfg = screen.dt_config(params, bench, "flat")
+    sim, cfg = params.sim, screen.dt_config(params, "flat")
     padded = minari_store.pad_episodes(episodes, max_len=sim.max_steps + 1)
     windows, _ = offline.split_holdout(padded, cfg)
     dt, rtgp, target = offline.load_pretrained(screen.dt_run_dir(screen_dir, "flat"), cfg, sim)
@@ -56,8 +54,7 @@ def pretrained(
 
 def finetune(
     start: Pretrained,
-    sim: SimConfig,
-    params: dict,
+    params: Params,
     dataset_dir: str | Path,
     test: EvalConfig,
     reference: OrcaPolicy,
@@ -71,9 +68,8 @@ def finetune(
     unknown = sorted(set(runs) - set(ONLINE_RUNS))
     if unknown:
         raise ValueError(f"unknown online run(s) {unknown}; known: {', '.join(ONLINE_RUNS)}")
-    variants = online_variants(params.get("online"), params.get("ablations"))
-    on = variants["OTOFRL"]
-    validation = eval_config(split="val", n_episodes=on.eval_episodes, batch_size=on.eval_episodes)
+    sim, variants, on = params.sim, params.online_variants, params.online
+    validation = on.validation
     records = {}
     for name in runs:
         extra, run_dir = {}, Path(dataset_dir) / slug(name)

@@ -10,22 +10,14 @@ with its avoidance gain against the paper's ORCA robot (``diagnostics.avoidance_
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 from otofrl_lib import diagnostics, evaluate
-from otofrl_lib.config import (
-    BenchmarkConfig,
-    EvalConfig,
-    OfflineConfig,
-    SimConfig,
-    bc_config,
-    cql_config,
-    eval_config,
-    iql_config,
-    offline_config,
-)
+from otofrl_lib.config import EvalConfig, OfflineConfig, Params, validate
 from otofrl_lib.data import minari_store
 from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.methods import slug
@@ -33,6 +25,8 @@ from otofrl_lib.models.bc import NAMES as BC_NAMES
 from otofrl_lib.policies import OrcaPolicy, Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.train import bc, cql, iql, offline
+
+T = TypeVar("T")
 
 
 @dataclass
@@ -44,24 +38,23 @@ class Trained:
     record: dict
 
 
-def _validation(episodes: int) -> EvalConfig:
-    return eval_config(split="val", n_episodes=episodes, batch_size=episodes)
-
-
 def _record(run: str, seconds, history: dict, updates: int) -> dict:
     """A training run's record (``run`` names it: two rows of the DT family share one)."""
     return {"run": run, "seconds": seconds, "updates": updates, "validation": history["validation"]}
 
 
-def dt_config(params: dict, bench: BenchmarkConfig, encoder: str) -> OfflineConfig:
+def at_budget(cfg: T, params: Params, section: str, **overrides) -> T:
+    """A method's section ``cfg`` (``params.<section>``) at the screening budget: ``params.benchmark``'s
+    updates, batch and seed, and ``overrides``."""
+    bench = params.benchmark
+    budget = {"updates": bench.updates, "batch_size": bench.batch_size, "seed": bench.seed}
+    return validate(dataclasses.replace(cfg, **budget, **overrides), section)
+
+
+def dt_config(params: Params, encoder: str) -> OfflineConfig:
     """The DT family's pre-training on a benchmark dataset: the ``offline`` section at the screening budget."""
-    return offline_config(
-        params.get("offline"),
-        updates=bench.updates,
-        batch_size=bench.batch_size,
-        implementation=bench.implementation,
-        seed=bench.seed,
-        state_encoder=encoder,
+    return at_budget(
+        params.offline, params, "offline", implementation=params.benchmark.implementation, state_encoder=encoder
     )
 
 
@@ -73,8 +66,8 @@ def dt_run_dir(run_dir: Path, encoder: str) -> Path:
 def _dt_family(encoder: str) -> Callable[..., Trained]:
     suffix = "" if encoder == "flat" else " (set)"
 
-    def train(episodes, sim, params, bench, run_dir, progress) -> Trained:
-        cfg = dt_config(params, bench, encoder)
+    def train(episodes, params, run_dir, progress) -> Trained:
+        sim, cfg = params.sim, dt_config(params, encoder)
         padded = minari_store.pad_episodes(episodes)
         windows, _ = offline.split_holdout(padded, cfg)  # the RTGP's held-out episodes are not trained on
         run = offline.pretrain(
@@ -82,7 +75,7 @@ def _dt_family(encoder: str) -> Callable[..., Trained]:
             sim,
             cfg,
             dt_run_dir(run_dir, encoder),
-            validation=_validation(cfg.eval_episodes),
+            validation=cfg.validation,
             progress=progress,
         )
         dt = DecisionTransformerPolicy(
@@ -99,17 +92,14 @@ def _dt_family(encoder: str) -> Callable[..., Trained]:
 
 
 def _cql(name: str, scaled: bool) -> Callable[..., Trained]:
-    def train(episodes, sim, params, bench, run_dir, progress) -> Trained:
-        scale = bench.cql_reward_scale if scaled else 1.0
-        cfg = cql_config(
-            params.get("cql"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed, reward_scale=scale
-        )
+    def train(episodes, params, run_dir, progress) -> Trained:
+        cfg = at_budget(params.cql, params, "cql", reward_scale=params.benchmark.cql_reward_scale if scaled else 1.0)
         run = cql.train_cql(
             flat_transitions(episodes),
-            sim,
+            params.sim,
             cfg,
             checkpoint=run_dir / f"{slug(name)}.pt",
-            validation=_validation(cfg.eval_episodes),
+            validation=cfg.validation,
             progress=progress,
         )
         return Trained(
@@ -119,14 +109,14 @@ def _cql(name: str, scaled: bool) -> Callable[..., Trained]:
     return train
 
 
-def _iql(episodes, sim, params, bench, run_dir, progress) -> Trained:
-    cfg = iql_config(params.get("iql"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed)
+def _iql(episodes, params, run_dir, progress) -> Trained:
+    cfg = at_budget(params.iql, params, "iql")
     run = iql.train_iql(
         flat_transitions(episodes),
-        sim,
+        params.sim,
         cfg,
         checkpoint=run_dir / "iql.pt",
-        validation=_validation(cfg.eval_episodes),
+        validation=cfg.validation,
         progress=progress,
     )
     return Trained(
@@ -137,15 +127,15 @@ def _iql(episodes, sim, params, bench, run_dir, progress) -> Trained:
 def _bc(encoder: str) -> Callable[..., Trained]:
     name = BC_NAMES[encoder]
 
-    def train(episodes, sim, params, bench, run_dir, progress) -> Trained:
-        cfg = bc_config(params.get("bc"), updates=bench.updates, batch_size=bench.batch_size, seed=bench.seed)
+    def train(episodes, params, run_dir, progress) -> Trained:
+        cfg = at_budget(params.bc, params, "bc")
         run = bc.train_bc(
             flat_transitions(episodes),
-            sim,
+            params.sim,
             cfg,
             encoder,
             checkpoint=run_dir / f"{slug(name)}.pt",
-            validation=_validation(cfg.eval_episodes),
+            validation=cfg.validation,
             progress=progress,
         )
         return Trained(
@@ -171,9 +161,7 @@ SCREENED_METHODS = tuple(row for rows in RUNS for row in rows)
 
 def screen(
     episodes: list[dict],
-    sim: SimConfig,
-    params: dict,
-    bench: BenchmarkConfig,
+    params: Params,
     run_dir: str | Path,
     test: EvalConfig,
     reference: OrcaPolicy,
@@ -192,11 +180,11 @@ def screen(
         wanted = [row for row in rows if row in methods]
         if not wanted:
             continue
-        trained = train(episodes, sim, params, bench, run_dir, progress)
+        trained = train(episodes, params, run_dir, progress)
         for row in wanted:
             evaluation = evaluate.evaluate(
                 trained.policies[row],
-                sim,
+                params.sim,
                 test,
                 transitions_consumed=trained.transitions,
                 keep_episodes=True,

@@ -9,11 +9,12 @@ tracked checkpoint by the method registry.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 
 from otofrl_lib import methods
-from otofrl_lib.config import load_params, realworld_config, sim_config
+from otofrl_lib.config import Params, validate
 from otofrl_lib.paths import repo_root
 from otofrl_lib.realworld.ethucy import TrajectoryFileError
 from otofrl_lib.realworld.replay import evaluate_replay, recorded_crowd
@@ -28,9 +29,9 @@ def main(argv: list[str] | None = None) -> int:
     evaluate.add_argument("--windows", type=int, help="episodes (default: params.yaml realworld.windows)")
     evaluate.add_argument("--seed", type=int, help="seed of the windows (default: params.yaml realworld.seed)")
     args = parser.parse_args(argv)
-    params = load_params(repo_root() / "params.yaml")
+    params = Params.load(repo_root() / "params.yaml")
     overrides = {k: v for k, v in (("windows", args.windows), ("seed", args.seed)) if v is not None}
-    rw, sim = realworld_config(params.get("realworld"), **overrides), sim_config(params.get("sim"))
+    rw, sim = validate(dataclasses.replace(params.realworld, **overrides), "realworld"), params.sim
     try:
         policy = methods.load_policy(args.method)
         world = recorded_crowd(args.trajectories, rw, sim)
