@@ -465,3 +465,114 @@ iql:
   seed: 0
   # 'auto': CUDA when present, else CPU
   device: auto
+
+# TD3+BC (Fujimoto and Gu 2021) on a dataset's transitions: TD3 whose actor loss adds behaviour cloning.
+td3_bc:
+  # gradient steps (the benchmark sets its screening budget; the authors: 10^6)
+  updates: 3000
+  # transitions per update (the authors: 256)
+  batch_size: 256
+  # width of every hidden layer of the actor and the critics (the authors: 256)
+  hidden: 256
+  # hidden layers of each network (the authors: 2)
+  layers: 2
+  # Adam step size of the actor (the authors: 3e-4)
+  actor_learning_rate: 0.0003
+  # Adam step size of the twin critics (the authors: 3e-4)
+  critic_learning_rate: 0.0003
+  # discount per step (paper: 0.99)
+  gamma: 0.99
+  # soft target-network update rate (the authors: 5e-3)
+  tau: 0.005
+  # critic weight in the actor loss: lambda = alpha / mean |Q| (the authors: 2.5)
+  alpha: 2.5
+  # std of the target policy's smoothing noise, in v_max (the authors: 0.2)
+  policy_noise: 0.2
+  # the smoothing noise is clipped to +- this, in v_max (the authors: 0.5)
+  noise_clip: 0.5
+  # critic updates per actor and target update (the authors: 2)
+  policy_delay: 2
+  # standardise states by the dataset's mean and std (the authors: yes)
+  standardize_states: true
+  # updates between validation rollouts (learning curve)
+  eval_every: 1000
+  # validation scenarios per learning-curve point
+  eval_episodes: 100
+  # updates between checkpoints of a run that can be resumed
+  checkpoint_every: 1000
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
+  seed: 0
+  # 'auto': CUDA when present, else CPU
+  device: auto
+
+# RLPD (Ball et al. 2023): SAC whose every batch is half offline data, half online, with an ensemble of
+rlpd:
+  # transitions per update, half from each buffer (RLPD: 256)
+  batch_size: 256
+  # width of every hidden layer of the actor and the critics (RLPD: 256)
+  hidden: 256
+  # hidden layers of each network (RLPD: 2)
+  layers: 2
+  # critics in the ensemble (RLPD: 10)
+  critics: 10
+  # critics drawn at random for each target's minimum (RLPD: 2)
+  target_critics: 2
+  # LayerNorm in the critics (RLPD: yes, its key to stable offline data)
+  layer_norm: true
+  # critic updates per online transition, one actor update each transition (RLPD: 20; here 4, README)
+  updates_per_transition: 4
+  # share of each batch drawn offline (RLPD's symmetric sampling: 0.5)
+  offline_fraction: 0.5
+  # Adam step size of the actor (RLPD: 3e-4)
+  actor_learning_rate: 0.0003
+  # Adam step size of the critics (RLPD: 3e-4)
+  critic_learning_rate: 0.0003
+  # Adam step size of the entropy temperature (RLPD: 3e-4)
+  temperature_learning_rate: 0.0003
+  # the entropy temperature's start (RLPD: 1)
+  init_temperature: 1.0
+  # the entropy term in the critics' target (RLPD on sparse rewards: no)
+  backup_entropy: false
+  # discount per step (paper: 0.99)
+  gamma: 0.99
+  # soft target-network update rate (RLPD: 5e-3)
+  tau: 0.005
+  # updates between validation rollouts (learning curve)
+  eval_every: 1000
+  # validation scenarios per learning-curve point
+  eval_episodes: 100
+  # updates between checkpoints of a run that can be resumed
+  checkpoint_every: 1000
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
+  seed: 0
+  # 'auto': CUDA when present, else CPU
+  device: auto
+
+# The online phase of the Markov offline-to-online methods (IQL, TD3+BC -> TD3, RLPD, SAC from scratch).
+online_rl:
+  # online budget in environment transitions (the issue: 5e4)
+  transitions: 50000
+  # IQL's and TD3+BC's updates on the dataset before they go online (d3rlpy's TD3+BC check: 1e4)
+  offline_updates: 10000
+  # episodes rolled out in parallel per iteration
+  episodes_per_iteration: 8
+  # first training-split scenario index played online (online: 100000, value_rl: 200000, ppo: 300000)
+  first_scenario: 400000
+  # IQL's actor step size online: 'constant' at iql.actor_learning_rate, or 'cosine', the offline schedule
+  # continued (CORL's finetune/iql.py, whose cosine climbs back from 0)
+  iql_actor_schedule: constant
+  # std of the Gaussian noise on TD3's actions while collecting, in v_max (TD3: 0.1)
+  td3_exploration_noise: 0.1
+  # weight of TD3+BC's cloning term at the end of the online budget, decayed linearly from 1 (0: TD3 at the end;
+  # 1: kept)
+  td3_bc_end: 0.0
+  # iterations between validation rollouts (learning curve; 10: ~5e3 transitions)
+  eval_every: 10
+  # validation scenarios per learning-curve point
+  eval_episodes: 100
+  # iterations between checkpoints of a run that can be resumed
+  checkpoint_every: 10
+  # seed of the run's every draw: initialisation, sampling, exploration, dropout
+  seed: 0
+  # 'auto': CUDA when present, else CPU
+  device: auto

@@ -695,6 +695,118 @@ def iql_config(values: dict | None = None, **overrides) -> IQLConfig:
 
 
 @dataclass(frozen=True)
+class TD3BCConfig(TrainerConfig):
+    """TD3+BC (Fujimoto and Gu 2021) on a dataset's transitions: TD3 whose actor loss adds behaviour cloning.
+
+    The authors' settings (their TD3_BC.py) where the paper is silent; online it continues as TD3
+    (``online_rl`` says how its BC term and its exploration go)."""
+
+    updates: int = positive("gradient steps (the benchmark sets its screening budget; the authors: 10^6)", 3_000)
+    batch_size: int = positive("transitions per update (the authors: 256)", 256)
+    hidden: int = positive("width of every hidden layer of the actor and the critics (the authors: 256)", 256)
+    layers: int = positive("hidden layers of each network (the authors: 2)", 2)
+    actor_learning_rate: float = positive("Adam step size of the actor (the authors: 3e-4)", 3e-4)
+    critic_learning_rate: float = positive("Adam step size of the twin critics (the authors: 3e-4)", 3e-4)
+    gamma: float = _field(0.99, "discount per step (paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
+    tau: float = _field(0.005, "soft target-network update rate (the authors: 5e-3)", lambda v: 0 < v <= 1, "(0, 1]")
+    alpha: float = positive("critic weight in the actor loss: lambda = alpha / mean |Q| (the authors: 2.5)", 2.5)
+    policy_noise: float = non_negative("std of the target policy's smoothing noise, in v_max (the authors: 0.2)", 0.2)
+    noise_clip: float = non_negative("the smoothing noise is clipped to +- this, in v_max (the authors: 0.5)", 0.5)
+    policy_delay: int = positive("critic updates per actor and target update (the authors: 2)", 2)
+    standardize_states: bool = plain("standardise states by the dataset's mean and std (the authors: yes)", True)
+
+
+def td3_bc_config(values: dict | None = None, **overrides) -> TD3BCConfig:
+    return from_dict(TD3BCConfig, values, "td3_bc", overrides)
+
+
+@dataclass(frozen=True)
+class RLPDConfig(TrainerConfig):
+    """RLPD (Ball et al. 2023): SAC whose every batch is half offline data, half online, with an ensemble of
+    LayerNorm critics and several updates per transition; with no offline data it is the SAC-from-scratch control.
+
+    The authors' settings (their rlpd configs) but the update-to-data ratio, which this CPU sets."""
+
+    batch_size: int = positive("transitions per update, half from each buffer (RLPD: 256)", 256)
+    hidden: int = positive("width of every hidden layer of the actor and the critics (RLPD: 256)", 256)
+    layers: int = positive("hidden layers of each network (RLPD: 2)", 2)
+    critics: int = positive("critics in the ensemble (RLPD: 10)", 10)
+    target_critics: int = positive("critics drawn at random for each target's minimum (RLPD: 2)", 2)
+    layer_norm: bool = plain("LayerNorm in the critics (RLPD: yes, its key to stable offline data)", True)
+    updates_per_transition: int = positive(
+        "critic updates per online transition, one actor update each transition (RLPD: 20; here 4, README)", 4
+    )
+    offline_fraction: float = _field(
+        0.5,
+        "share of each batch drawn offline (RLPD's symmetric sampling: 0.5)",
+        lambda v: 0 <= v < 1,
+        "[0, 1)",
+    )
+    actor_learning_rate: float = positive("Adam step size of the actor (RLPD: 3e-4)", 3e-4)
+    critic_learning_rate: float = positive("Adam step size of the critics (RLPD: 3e-4)", 3e-4)
+    temperature_learning_rate: float = positive("Adam step size of the entropy temperature (RLPD: 3e-4)", 3e-4)
+    init_temperature: float = positive("the entropy temperature's start (RLPD: 1)", 1.0)
+    backup_entropy: bool = plain("the entropy term in the critics' target (RLPD on sparse rewards: no)", False)
+    gamma: float = _field(0.99, "discount per step (paper: 0.99)", lambda v: 0 < v <= 1, "(0, 1]")
+    tau: float = _field(0.005, "soft target-network update rate (RLPD: 5e-3)", lambda v: 0 < v <= 1, "(0, 1]")
+
+    def check(self, section: str) -> None:
+        if self.target_critics > self.critics:
+            raise ConfigError(
+                f"{section}.target_critics = {self.target_critics}: more than the {self.critics} critics "
+                f"({section}.critics)"
+            )
+
+
+def rlpd_config(values: dict | None = None, **overrides) -> RLPDConfig:
+    return from_dict(RLPDConfig, values, "rlpd", overrides)
+
+
+IQL_ONLINE_SCHEDULES = ("constant", "cosine")
+
+
+@dataclass(frozen=True)
+class OnlineRLConfig(TrainerConfig):
+    """The online phase of the Markov offline-to-online methods (IQL, TD3+BC -> TD3, RLPD, SAC from scratch).
+
+    Each iteration plays ``episodes_per_iteration`` training scenarios at once with the method's exploring
+    policy, adds their transitions to D_o, then updates: IQL and TD3 once per transition on batches drawn
+    from D_p and D_o together (CORL's finetune loop: the online data appended to the offline buffer), RLPD
+    by its own section."""
+
+    transitions: int = positive("online budget in environment transitions (the issue: 5e4)", 50_000)
+    offline_updates: int = positive(
+        "IQL's and TD3+BC's updates on the dataset before they go online (d3rlpy's TD3+BC check: 1e4)", 10_000
+    )
+    episodes_per_iteration: int = positive("episodes rolled out in parallel per iteration", 8)
+    first_scenario: int = non_negative(
+        "first training-split scenario index played online (online: 100000, value_rl: 200000, ppo: 300000)", 400_000
+    )
+    iql_actor_schedule: str = one_of(
+        "IQL's actor step size online: 'constant' at iql.actor_learning_rate, or 'cosine', the offline "
+        "schedule continued (CORL's finetune/iql.py, whose cosine climbs back from 0)",
+        "constant",
+        IQL_ONLINE_SCHEDULES,
+    )
+    td3_exploration_noise: float = non_negative(
+        "std of the Gaussian noise on TD3's actions while collecting, in v_max (TD3: 0.1)", 0.1
+    )
+    td3_bc_end: float = _field(
+        0.0,
+        "weight of TD3+BC's cloning term at the end of the online budget, decayed linearly from 1 (0: TD3 at "
+        "the end; 1: kept)",
+        lambda v: 0 <= v <= 1,
+        "[0, 1]",
+    )
+    eval_every: int = positive("iterations between validation rollouts (learning curve; 10: ~5e3 transitions)", 10)
+    checkpoint_every: int = positive("iterations between checkpoints of a run that can be resumed", 10)
+
+
+def online_rl_config(values: dict | None = None, **overrides) -> OnlineRLConfig:
+    return from_dict(OnlineRLConfig, values, "online_rl", overrides)
+
+
+@dataclass(frozen=True)
 class BenchmarkConfig:
     """The dataset benchmark's screening: every offline method on every dataset at one budget (notebook 07)."""
 
@@ -730,6 +842,9 @@ class Params:
     benchmark: BenchmarkConfig = field(default_factory=BenchmarkConfig)
     bc: BCConfig = field(default_factory=BCConfig)
     iql: IQLConfig = field(default_factory=IQLConfig)
+    td3_bc: TD3BCConfig = field(default_factory=TD3BCConfig)
+    rlpd: RLPDConfig = field(default_factory=RLPDConfig)
+    online_rl: OnlineRLConfig = field(default_factory=OnlineRLConfig)
 
     @classmethod
     def of(cls, sections: dict | None = None, **named: dict) -> Params:
@@ -760,6 +875,9 @@ class Params:
                 ("benchmark", BenchmarkConfig),
                 ("bc", BCConfig),
                 ("iql", IQLConfig),
+                ("td3_bc", TD3BCConfig),
+                ("rlpd", RLPDConfig),
+                ("online_rl", OnlineRLConfig),
             )
         }
         return cls(

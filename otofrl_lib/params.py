@@ -36,6 +36,9 @@ SECTIONS: dict[str, type | dict] = {
     "benchmark": config.BenchmarkConfig,
     "bc": config.BCConfig,
     "iql": config.IQLConfig,
+    "td3_bc": config.TD3BCConfig,
+    "rlpd": config.RLPDConfig,
+    "online_rl": config.OnlineRLConfig,
 }
 TABLES = {
     "ablations": "Each ablation is OTOFRL with these `online` keys overridden (notebook 03).",

@@ -10,7 +10,7 @@ from otofrl_lib.config import cql_config, dataset_config, eval_config, sim_confi
 from otofrl_lib.data import dataset
 from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.evaluate import evaluate
-from otofrl_lib.models.cql import TanhGaussianActor
+from otofrl_lib.models.actors import TanhGaussianActor
 from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.train import cql
 from otofrl_lib.train.common import CheckpointError

@@ -63,6 +63,9 @@ def test_every_trainer_shares_the_loop_fields_each_in_its_own_unit():
         "PPOConfig",
         "BCConfig",
         "IQLConfig",
+        "TD3BCConfig",
+        "RLPDConfig",
+        "OnlineRLConfig",
     }
     assert not hasattr(config.OnlineConfig(), "device")  # the online phase trains offline.device's models
     assert config.OnlineConfig().eval_every == 20 and config.PPOConfig().eval_every == 200  # iterations, updates

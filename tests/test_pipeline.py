@@ -109,7 +109,7 @@ BUILDS_ON = {
     "train/offline.py": {"models/dt.py", "models/rtgp.py"},
     "train/online.py": {"train/offline.py", "models/dt.py", "models/rtgp.py"},
     "train/odt.py": {"train/online.py", "models/odt.py", "models/dt.py"},
-    "train/cql.py": {"models/cql.py"},
+    "train/offline_to_online.py": {"train/iql.py", "train/td3_bc.py", "train/rlpd.py"},
     "train/iql.py": {"models/iql.py"},
     "train/bc.py": {"models/bc.py"},
     "train/value_rl.py": {"models/sarl.py", "models/lstm_rl.py"},
@@ -124,10 +124,13 @@ ALGORITHMS = {
     "lstm_rl",
     "odt",
     "offline",
+    "offline_to_online",
     "online",
     "ppo",
+    "rlpd",
     "rtgp",
     "sarl",
+    "td3_bc",
     "value_rl",
 }
 

@@ -1,6 +1,6 @@
 """The behaviour-cloning policy network: the flattened joint state -> the dataset's action.
 
-A Markov policy, as CQL's actor (``models.cql``): it reads the flattened joint state s_t
+A Markov policy, as CQL's actor (``models.actors``): it reads the flattened joint state s_t
 [B, N * 13] of the CQL data (``data.transitions.flat_transitions``), standardised by the dataset's
 statistics (``Standardize``), and ends in an MLP of ReLU layers and tanh x v_max. The state
 reaches that head in one of two ways (``config.STATE_ENCODERS``):

@@ -21,3 +21,14 @@ class ActorPolicy(Policy):
     def act(self, obs: np.ndarray) -> np.ndarray:  # [B, N, 13] -> [B, 2]
         states = torch.as_tensor(obs.reshape(len(obs), -1), dtype=torch.float32, device=self.device)
         return self.actor(states).mode().cpu().numpy()
+
+
+class SampledActionPolicy(ActorPolicy):
+    """Actions drawn from pi(. | s_t), clipped to [-v_max, v_max]: a stochastic actor exploring (IQL's and SAC's
+    online). Draws come from torch's global generator, which every run seeds and checkpoints."""
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:  # [B, N, 13] -> [B, 2]
+        states = torch.as_tensor(obs.reshape(len(obs), -1), dtype=torch.float32, device=self.device)
+        actions = self.actor(states).rsample()  # [B, A]
+        return actions.clamp(-self.actor.v_max, self.actor.v_max).cpu().numpy()

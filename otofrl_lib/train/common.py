@@ -19,6 +19,7 @@ A trainer keeps only its algorithm; this module gives each of them
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import hashlib
@@ -198,6 +199,24 @@ def save_atomic(path: Path, state: dict) -> None:
         torch.save(state, tmp)
 
 
+def weights_fingerprint(state: dict) -> str:
+    """sha256 over a nested state dict's tensors and values: which weights a run started from."""
+    digest = hashlib.sha256()
+
+    def visit(value):
+        if isinstance(value, dict):
+            for key in sorted(value, key=str):
+                digest.update(str(key).encode())
+                visit(value[key])
+        elif isinstance(value, torch.Tensor):
+            digest.update(value.detach().cpu().contiguous().reshape(-1).view(torch.uint8).numpy().tobytes())
+        else:
+            digest.update(repr(value).encode())
+
+    visit(state)
+    return digest.hexdigest()
+
+
 # Fields that say how long, how often or with what arithmetic a run goes, not what it trains.
 NOT_IDENTITY = (
     "updates",
@@ -301,6 +320,10 @@ class TrainingRun:
     history: dict  # the curves; the learning curve under "validation" (``validation_curve``)
     seconds: float | None  # wall time of the training loop over every resumed part
     transitions: int  # environment transitions consumed (U of eq. 17)
+    # The learner's state at its best validation point, with that point's update and success rate (the
+    # earliest of equals; ``train_on_transitions`` records it, None where no curve was measured): the start
+    # an online phase takes.
+    selected: dict | None = None
 
 
 class TrainClock:
@@ -430,7 +453,8 @@ def train_on_transitions(
     hold ``keys``), the run is checkpointed every
     ``cfg.checkpoint_every`` updates and resumed from there, bit for bit. ``stop_after`` ends it after
     that many updates in total, as an interruption would. Returns the learner, the history, the loop's
-    wall seconds over every resumed part and U = every transition of ``data``.
+    wall seconds over every resumed part, U = every transition of ``data`` and the state at the best
+    validation point (``TrainingRun.selected``).
     """
     missing = [k for k in keys if k not in data]
     if missing:
@@ -439,6 +463,7 @@ def train_on_transitions(
     resume = Checkpointer(checkpoint, identity(), kind)
     n_data = len(data[keys[0]])
     history: dict = {"validation": validation_curve("update")}
+    selected = None
     with seeded(cfg.seed, device):  # initialisation and every draw, scoped and seeded
         learner = build(device)
         rng = np.random.default_rng(cfg.seed)
@@ -447,6 +472,7 @@ def train_on_transitions(
         if state is not None:
             learner.load_state_dict(state["learner"])
             history, clock = state["history"], TrainClock(state["seconds"])
+            selected = state.get("selected")  # None in checkpoints written before the selection
 
         end = cfg.updates if stop_after is None else min(cfg.updates, stop_after)
         for _ in tqdm(
@@ -462,13 +488,23 @@ def train_on_transitions(
                 for key, value in learner.update(to_tensors({k: data[k][pick] for k in keys}, device)).items():
                     history.setdefault(key, []).append(value)
                 if validation is not None and (learner.updates % cfg.eval_every == 0 or learner.updates == cfg.updates):
-                    record_validation(history["validation"], learner.policy(), sim, validation, learner.updates, n_data)
+                    summary = record_validation(
+                        history["validation"], learner.policy(), sim, validation, learner.updates, n_data
+                    )
+                    if selected is None or summary["success_rate"] > selected["success_rate"]:
+                        snapshot = copy.deepcopy(learner.state_dict())
+                        selected = {
+                            "update": learner.updates,
+                            "success_rate": summary["success_rate"],
+                            "learner": snapshot,
+                        }
             if learner.updates % cfg.checkpoint_every == 0 or learner.updates == end:
                 resume.save(
                     rng,
                     learner=learner.state_dict(),
+                    selected=selected,
                     history=history,
                     seconds=clock.seconds,
                     config=dataclasses.asdict(cfg),
                 )
-    return TrainingRun(learner, history, clock.seconds, n_data)
+    return TrainingRun(learner, history, clock.seconds, n_data, selected)

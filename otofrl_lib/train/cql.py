@@ -31,7 +31,7 @@ import torch
 
 from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
 from otofrl_lib.data.transitions import TRANSITION_KEYS
-from otofrl_lib.models.cql import TanhGaussianActor
+from otofrl_lib.models.actors import TanhGaussianActor
 from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.actor import ActorPolicy

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import hashlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,6 +52,7 @@ from otofrl_lib.train.common import (
     seeded,
     to_tensors,
     validation_curve,
+    weights_fingerprint,
     with_validation_curve,
 )
 from otofrl_lib.train.offline import apply_update, dt_loss
@@ -198,24 +198,6 @@ class OnlineRun:
     online_transitions: int
     seconds: float  # wall time of the iterations (rollouts, updates, validation), over every resumed part
     history: dict[str, list] = field(default_factory=dict)
-
-
-def weights_fingerprint(state: dict) -> str:
-    """sha256 over a nested state dict's tensors and values: which weights a run started from."""
-    digest = hashlib.sha256()
-
-    def visit(value):
-        if isinstance(value, dict):
-            for key in sorted(value, key=str):
-                digest.update(str(key).encode())
-                visit(value[key])
-        elif isinstance(value, torch.Tensor):
-            digest.update(value.detach().cpu().contiguous().reshape(-1).view(torch.uint8).numpy().tobytes())
-        else:
-            digest.update(repr(value).encode())
-
-    visit(state)
-    return digest.hexdigest()
 
 
 def _compact_replay(state: dict) -> dict:

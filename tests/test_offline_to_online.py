@@ -1,0 +1,97 @@
+"""The online phase of the Markov methods: batches from D_p and D_o, the stable start, the decays, the resume."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from otofrl_lib.config import Params, dataset_config, eval_config, sim_config
+from otofrl_lib.data import dataset
+from otofrl_lib.data.transitions import flat_transitions
+from otofrl_lib.train import offline_to_online, online_rl
+from otofrl_lib.train.common import weights_fingerprint
+
+SIM = sim_config()
+SMALL = {"batch_size": 16, "hidden": 16, "layers": 1, "eval_every": 2, "eval_episodes": 2, "device": "cpu"}
+TINY = Params.of(
+    iql={**SMALL, "updates": 4},
+    td3_bc={**SMALL, "updates": 4},
+    rlpd={**SMALL, "critics": 3, "updates_per_transition": 2},
+    online_rl={
+        "transitions": 150,
+        "offline_updates": 4,
+        "episodes_per_iteration": 2,
+        "eval_every": 2,
+        "eval_episodes": 2,
+        "device": "cpu",
+    },
+)
+VAL = eval_config(split="val", n_episodes=2, batch_size=2)
+
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
+
+
+@pytest.fixture(scope="module")
+def data():
+    return flat_transitions(dataset.collect(SIM, dataset_config(n_episodes=4, batch_size=4), progress=False))
+
+
+def test_batches_come_from_the_union_or_a_fixed_share_of_each_buffer(data):
+    online = online_rl.OnlineTransitions()
+    rng = np.random.default_rng(0)
+    only = online_rl.draw_batch(rng, data, online, 32, 0.5)  # D_o empty: all from D_p
+    assert len(only["states"]) == 32 and np.isin(only["states"][:, 0], data["states"][:, 0]).all()
+    online.add(dataset.collect(SIM, dataset_config(n_episodes=1, first_scenario=50, batch_size=1), progress=False))
+    marked = {k: v.copy() for k, v in data.items()}
+    marked["rewards"][:] = 7.0  # tells the offline rows apart
+    half = online_rl.draw_batch(rng, marked, online, 40, 0.25)
+    assert (half["rewards"] == 7.0).sum() == 10 and len(half["rewards"]) == 40
+    union = online_rl.draw_batch(rng, marked, online, 20_000, None)
+    share = len(data["states"]) / (len(data["states"]) + len(online))
+    assert abs((union["rewards"] == 7.0).mean() - share) < 0.02
+    with pytest.raises(ValueError, match="no transitions to draw from"):
+        online_rl.draw_batch(rng, None, online_rl.OnlineTransitions(), 4, None)
+
+
+@pytest.mark.parametrize("method", offline_to_online.METHODS)
+def test_each_method_starts_stable_goes_online_and_resumes_bit_for_bit(method, data, tmp_path):
+    params = offline_to_online.run_params(TINY, 3)
+    begun = offline_to_online.start(method, data, SIM, params, tmp_path / "a", progress=False)
+    if method in ("IQL", "TD3+BC"):
+        curve = begun.offline_curve
+        assert begun.selected["update"] == curve["step"][int(np.argmax(curve["success_rate"]))]
+    else:
+        assert begun.selected is None and begun.offline_seconds is None
+    straight = offline_to_online.finetune(
+        begun, method, data, SIM, params, tmp_path / "a", validation=VAL, progress=False
+    )
+    assert straight.online_transitions >= 150 and straight.history["validation"]["transitions"][0] == 0
+    again = offline_to_online.start(method, data, SIM, params, tmp_path / "b", progress=False)
+    offline_to_online.finetune(
+        again, method, data, SIM, params, tmp_path / "b", validation=VAL, stop_after=1, progress=False
+    )
+    again = offline_to_online.start(method, data, SIM, params, tmp_path / "b", progress=False)
+    resumed = offline_to_online.finetune(
+        again, method, data, SIM, params, tmp_path / "b", validation=VAL, progress=False
+    )
+    assert resumed.history == straight.history
+    assert weights_fingerprint(resumed.learner.state_dict()) == weights_fingerprint(straight.learner.state_dict())
+
+
+def test_td3_decays_its_cloning_and_iql_steps_at_a_constant_rate_online(data, tmp_path):
+    params = dataclasses.replace(TINY, online_rl=dataclasses.replace(TINY.online_rl, td3_bc_end=0.25))
+    td3 = offline_to_online.start("TD3+BC", data, SIM, params, tmp_path / "td3", progress=False)
+    td3.method.online_progress(0.5)
+    assert td3.method.learner.bc_weight == pytest.approx(0.625)
+    iql = offline_to_online.start("IQL", data, SIM, params, tmp_path / "iql", progress=False)
+    run = offline_to_online.finetune(iql, "IQL", data, SIM, params, tmp_path / "iql", progress=False)
+    assert run.learner.learner.actor_opt.param_groups[0]["lr"] == params.iql.actor_learning_rate
+
+
+def test_sac_from_scratch_reads_no_offline_data_and_unknown_methods_are_refused(data, tmp_path):
+    begun = offline_to_online.start("SAC", data, SIM, TINY, tmp_path, progress=False)
+    assert begun.method.offline_fraction is None
+    run = offline_to_online.finetune(begun, "SAC", data, SIM, TINY, tmp_path, progress=False)
+    assert run.online_transitions >= 150
+    with pytest.raises(ValueError, match="unknown offline-to-online method 'CQL'; known: IQL, TD3\\+BC, RLPD, SAC"):
+        offline_to_online.start("CQL", data, SIM, TINY, tmp_path)
