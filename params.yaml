@@ -519,8 +519,9 @@ rlpd:
   target_critics: 2
   # LayerNorm in the critics (RLPD: yes, its key to stable offline data)
   layer_norm: true
-  # critic updates per online transition, one actor update each transition (RLPD: 20; here 4, README)
-  updates_per_transition: 4
+  # critic updates per online transition, an actor update after each transition's (RLPD: 20; here 1, as IQL and
+  # TD3: 20 would take ~12 h a run on this project's 2-core CPUs, docs/benchmark.md)
+  updates_per_transition: 1
   # share of each batch drawn offline (RLPD's symmetric sampling: 0.5)
   offline_fraction: 0.5
   # Adam step size of the actor (RLPD: 3e-4)

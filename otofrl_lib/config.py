@@ -734,7 +734,9 @@ class RLPDConfig(TrainerConfig):
     target_critics: int = positive("critics drawn at random for each target's minimum (RLPD: 2)", 2)
     layer_norm: bool = plain("LayerNorm in the critics (RLPD: yes, its key to stable offline data)", True)
     updates_per_transition: int = positive(
-        "critic updates per online transition, one actor update each transition (RLPD: 20; here 4, README)", 4
+        "critic updates per online transition, an actor update after each transition's (RLPD: 20; here 1, as IQL "
+        "and TD3: 20 would take ~12 h a run on this project's 2-core CPUs, docs/benchmark.md)",
+        1,
     )
     offline_fraction: float = _field(
         0.5,

@@ -1,13 +1,16 @@
 """The online phase of the Markov methods: batches from D_p and D_o, the stable start, the decays, the resume."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
+import torch
 
 from otofrl_lib.config import Params, dataset_config, eval_config, sim_config
 from otofrl_lib.data import dataset
 from otofrl_lib.data.transitions import flat_transitions
+from otofrl_lib.paths import repo_root
 from otofrl_lib.train import offline_to_online, online_rl
 from otofrl_lib.train.common import weights_fingerprint
 
@@ -95,3 +98,36 @@ def test_sac_from_scratch_reads_no_offline_data_and_unknown_methods_are_refused(
     assert run.online_transitions >= 150
     with pytest.raises(ValueError, match="unknown offline-to-online method 'CQL'; known: IQL, TD3\\+BC, RLPD, SAC"):
         offline_to_online.start("CQL", data, SIM, TINY, tmp_path)
+
+
+def test_a_benchmark_run_records_its_start_and_end_and_refuses_bad_arguments(tmp_path, capsys):
+    from otofrl_lib.benchmark import offline_to_online as runs
+    from otofrl_lib.data.dataset import write
+    from otofrl_lib.paths import minari_root
+
+    params = dataclasses.replace(
+        TINY, dataset=dataset_config(n_episodes=4, batch_size=4), evaluation=eval_config(n_episodes=3, batch_size=3)
+    )
+    episodes = dataset.collect(SIM, params.dataset, progress=False)
+    write(episodes, SIM, params.dataset, minari_root(tmp_path))
+    record = runs.run("orca", "TD3+BC", 2, params, tmp_path, progress=False)
+    written = json.loads(runs.record_path(tmp_path, "orca", "TD3+BC", 2).read_text())
+    assert written["selected"] == record["selected"]
+    assert written["end"]["summary"]["success_rate"] == record["end"]["summary"]["success_rate"]
+    assert (record["method"], record["seed"], record["start"]["summary"]["episodes"]) == ("TD3+BC", 2, 3)
+    assert (
+        record["end"]["transitions_consumed"]
+        == len(flat_transitions(episodes)["states"]) + record["online"]["transitions"]
+    )
+    assert record["selected"]["update"] in record["offline"]["validation"]["step"]
+    assert "gain" in record["end"]["avoidance_gain"]
+    actors = torch.load(runs.policy_path(tmp_path, "orca", "TD3+BC", 2), weights_only=True)
+    assert set(actors) == {"method", "seed", "start", "end"} and (tmp_path / "data" / "resume").is_dir()
+    for argv, message in (
+        (["orca", "cql"], "unknown method 'cql'; known: IQL (iql), TD3+BC (td3_bc)"),
+        (["orca-typo", "iql"], "unknown benchmark dataset 'orca-typo'"),
+        (["orca", "iql", "--seed", "-1"], "a seed is >= 0"),
+    ):
+        with pytest.raises(SystemExit):
+            runs.main([*argv, "--params", str(repo_root() / "params.yaml"), "--root", str(tmp_path)])
+        assert message in capsys.readouterr().err

@@ -5,9 +5,12 @@
 ``datasets``), tests its validation-selected start on Table II's test scenarios, fine-tunes it online for
 ``online_rl.transitions`` transitions, and tests the result on the same scenarios. Its checkpoints go to
 ``data/checkpoints/benchmark_online/<dataset>/<method>_seed<S>/`` (each resumed where it stopped), its
-record to ``data/metrics/benchmark_online/<dataset>/<method>_seed<S>.json``: the start and the end
-(``Evaluation.to_json``), the selected checkpoint, both phases' curves and wall times, and the device.
-SAC reads no offline data; its runs are filed under the dataset whose state layout they share.
+record to ``data/metrics/offline_to_online/<dataset>/<method>_seed<S>.json``: the start and the end
+(``Evaluation.to_json`` with the avoidance gain against the paper's ORCA robot), the selected checkpoint,
+both phases' curves and wall times, and the device. The resume points (a run takes well under an hour;
+with RLPD's ensemble ~15 MB each) stay in ``data/resume/``, outside git; the start's and the end's actor
+weights, what plays the policies again, go to ``data/checkpoints/offline_to_online/<dataset>/<run>.pt``.
+SAC reads no offline data; its runs are filed under ``orca``, whose state layout they share.
 """
 
 from __future__ import annotations
@@ -15,14 +18,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from otofrl_lib import evaluate
+from otofrl_lib import diagnostics, evaluate
 from otofrl_lib.benchmark import datasets
 from otofrl_lib.config import ConfigError, Params
 from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.io import write_json_atomic
 from otofrl_lib.methods import slug
+from otofrl_lib.policies import OrcaPolicy
 from otofrl_lib.train import offline_to_online
-from otofrl_lib.train.common import resolve_device
+from otofrl_lib.train.common import resolve_device, save_atomic
 
 
 def run_name(method: str, seed: int) -> str:
@@ -31,13 +35,18 @@ def run_name(method: str, seed: int) -> str:
 
 
 def run_dir(root: Path, dataset: str, method: str, seed: int) -> Path:
-    """Where the run checkpoints, under the output ``root``."""
-    return root / "data" / "checkpoints" / "benchmark_online" / slug(dataset) / run_name(method, seed)
+    """Where the run keeps its resume points, under the output ``root`` (not tracked by git)."""
+    return root / "data" / "resume" / "offline_to_online" / dataset / run_name(method, seed)
+
+
+def policy_path(root: Path, dataset: str, method: str, seed: int) -> Path:
+    """Where the run's start and end actors go, under the output ``root`` (tracked by git)."""
+    return root / "data" / "checkpoints" / "offline_to_online" / dataset / f"{run_name(method, seed)}.pt"
 
 
 def record_path(root: Path, dataset: str, method: str, seed: int) -> Path:
     """Where the run's record goes, under the output ``root``."""
-    return root / "data" / "metrics" / "benchmark_online" / slug(dataset) / f"{run_name(method, seed)}.json"
+    return root / "data" / "metrics" / "offline_to_online" / dataset / f"{run_name(method, seed)}.json"
 
 
 def run(dataset: str, method: str, seed: int, params: Params, root: Path, *, progress: bool = True) -> dict:
@@ -46,25 +55,30 @@ def run(dataset: str, method: str, seed: int, params: Params, root: Path, *, pro
     sim, test = params.sim, params.evaluation
     data = flat_transitions(datasets.load(dataset, params, root))
     folder = run_dir(root, dataset, method, seed)
+    reference = OrcaPolicy.from_sim(sim, safety_space=params.dataset.safety_space)
+
+    def tested(policy, transitions: int | None) -> dict:
+        result = evaluate.evaluate(
+            policy, sim, test, transitions_consumed=transitions, keep_episodes=True, progress=progress
+        )
+        return result.to_json() | {"avoidance_gain": diagnostics.avoidance_gain(result.episodes, reference)}
+
     begun = offline_to_online.start(method, data, sim, params, folder, progress=progress)
-    start = evaluate.evaluate(begun.method.policy(), sim, test, progress=progress)
+    offline_transitions = 0 if method == "SAC" else len(data["states"])
+    start_actor = {k: v.clone() for k, v in begun.method.learner.actor.state_dict().items()}
+    start = tested(begun.method.policy(), offline_transitions or None)  # SAC's start consumed nothing
     online = offline_to_online.finetune(
         begun, method, data, sim, params, folder, validation=params.online_rl.validation, progress=progress
     )
-    offline_transitions = 0 if method == "SAC" else len(data["states"])
-    end = evaluate.evaluate(
-        online.learner.policy(),
-        sim,
-        test,
-        transitions_consumed=offline_transitions + online.online_transitions,
-        progress=progress,
-    )
+    end = tested(online.learner.policy(), offline_transitions + online.online_transitions)
+    actors = {"method": method, "seed": seed, "start": start_actor, "end": online.learner.learner.actor.state_dict()}
+    save_atomic(policy_path(root, dataset, method, seed), actors)
     record = {
         "dataset": dataset,
         "method": method,
         "seed": seed,
         "device": str(begun.method.device),
-        "start": start.to_json(),
+        "start": start,
         "selected": begun.selected,
         "offline": {"seconds": begun.offline_seconds, "validation": begun.offline_curve},
         "online": {
@@ -72,7 +86,7 @@ def run(dataset: str, method: str, seed: int, params: Params, root: Path, *, pro
             "seconds": online.seconds,
             "validation": online.history["validation"],
         },
-        "end": end.to_json(),
+        "end": end,
     }
     write_json_atomic(record_path(root, dataset, method, seed), record)
     return record
@@ -83,7 +97,9 @@ def main(argv: list[str] | None = None) -> dict:
         prog="python -m otofrl_lib.benchmark.offline_to_online", description=__doc__.splitlines()[0]
     )
     parser.add_argument("dataset", metavar="DATASET", help="orca, or a key of params.yaml's datasets section")
-    parser.add_argument("method", metavar="METHOD", help=f"one of {', '.join(offline_to_online.METHODS)}")
+    parser.add_argument(
+        "method", metavar="METHOD", help=f"one of {', '.join(offline_to_online.METHODS)}, or its slug (td3_bc)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="the training seed (every section it reads)")
     parser.add_argument("--params", type=Path, default=Path("params.yaml"), help="the parameters (params.yaml)")
     parser.add_argument("--root", type=Path, default=Path("."), help="output root (data/ and figures/ under it)")
@@ -92,14 +108,17 @@ def main(argv: list[str] | None = None) -> dict:
         params = Params.load(args.params)
         if args.dataset != datasets.PAPER:
             datasets.settings(args.dataset, params)
-        if args.method not in offline_to_online.METHODS:
-            raise ValueError(f"unknown method {args.method!r}; known: {', '.join(offline_to_online.METHODS)}")
+        by_slug = {slug(m): m for m in offline_to_online.METHODS}
+        method = by_slug.get(args.method, args.method)
+        if method not in offline_to_online.METHODS:
+            known = ", ".join(f"{m} ({slug(m)})" for m in offline_to_online.METHODS)
+            raise ValueError(f"unknown method {args.method!r}; known: {known}")
         if args.seed < 0:
             raise ValueError(f"--seed {args.seed}: a seed is >= 0")
         resolve_device(params.online_rl.device, "online_rl")
     except (ConfigError, ValueError, OSError) as error:
         parser.error(str(error))
-    return run(args.dataset, args.method, args.seed, params, args.root)
+    return run(args.dataset, method, args.seed, params, args.root)
 
 
 if __name__ == "__main__":
