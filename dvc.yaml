@@ -260,7 +260,8 @@ stages:
     # tests/test_results.py fails if a copy differs from its figures/ file, or if figures/pipeline.md is not
     # what dvc.yaml (read for the table, not a dependency) and the records give. Likewise the benchmark
     # table reads the records of the benchmark stages that have run (not dependencies: the others have
-    # no record yet), and the tests fail if figures/benchmark.md is not what they give.
+    # no record yet), and the tests fail if figures/benchmark.md is not what they give; so does the table of the
+    # offline-to-online runs over seeds (figures/offline_to_online.md).
     cmd: ${run} notebooks/05_results.ipynb data/executed/05_results.ipynb ${with_params} -p readme README.md
     deps: [notebooks/05_results.ipynb, data/metrics/orca.json, data/metrics/lstm_rl.json, data/metrics/sarl.json,
            data/metrics/ds_rnn.json, data/metrics/cql.json, data/metrics/dt.json, data/metrics/odt.json,
@@ -271,10 +272,10 @@ stages:
            data/metrics/cql_training.json, data/metrics/bench_train.json, data/checkpoints/offline,
            data/checkpoints/online, data/checkpoints/baselines/lstm_rl.pt, data/checkpoints/baselines/sarl.pt,
            data/checkpoints/baselines/ds_rnn.pt, data/checkpoints/baselines/cql.pt, otofrl_lib/__init__.py,
-           otofrl_lib/benchmark, otofrl_lib/config.py, otofrl_lib/io.py, otofrl_lib/evaluate.py, otofrl_lib/methods.py,
-           otofrl_lib/paths.py, otofrl_lib/pipeline.py, otofrl_lib/replay.py, otofrl_lib/results.py,
-           otofrl_lib/rollout.py, otofrl_lib/sim, otofrl_lib/policies, otofrl_lib/data, otofrl_lib/models,
-           otofrl_lib/train]
+           otofrl_lib/benchmark, otofrl_lib/config.py, otofrl_lib/diagnostics.py, otofrl_lib/io.py,
+           otofrl_lib/evaluate.py, otofrl_lib/methods.py, otofrl_lib/paths.py, otofrl_lib/pipeline.py,
+           otofrl_lib/replay.py, otofrl_lib/results.py, otofrl_lib/rollout.py, otofrl_lib/sim, otofrl_lib/policies,
+           otofrl_lib/data, otofrl_lib/models, otofrl_lib/train]
     params: [sim, dataset, offline, online, ablations, cql, value_rl, ppo, evaluation, results, datasets]
     outs:
       - data/executed/05_results.ipynb: {cache: false}
@@ -284,9 +285,12 @@ stages:
       - figures/table_real_world.md: {cache: false}
       - figures/benchmark.md: {cache: false}
       - figures/benchmark_online.png: {cache: false}
+      - figures/offline_to_online.md: {cache: false}
+      - figures/offline_to_online.png: {cache: false}
       - figures/trajectories: {cache: false}
     metrics:
       - data/metrics/benchmark.json: {cache: false}
+      - data/metrics/offline_to_online.json: {cache: false}
   real_world:
     # Every method among the recorded pedestrians of Zara-1 (data/pedestrians/, shipped with its credit), and
     # the radar map of a ROS 2 bag the stage writes from that replay (generated, not a real robot's log).

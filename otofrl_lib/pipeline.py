@@ -64,8 +64,9 @@ def _baseline_seconds(name: str) -> Callable[[Path], float | None]:
     return lambda root: _read(root, f"data/metrics/{methods.slug(name)}_training.json")["train_seconds"]
 
 
-# The dataset benchmark's training groups: one stage per dataset (notebook 07) and per online run (08).
-BENCHMARK_GROUPS = ("benchmark", "benchmark_online")
+# The dataset benchmark's training groups: one stage per dataset (notebook 07), per online run (08), and per
+# offline-to-online run (dataset x method x seed; SAC from scratch per seed).
+BENCHMARK_GROUPS = ("benchmark", "benchmark_online", "offline_to_online", "sac_from_scratch")
 NOT_RUN = "not run yet"  # a benchmark stage whose record does not exist yet
 
 
@@ -86,6 +87,8 @@ def _benchmark_seconds(stage: str, root: Path) -> float | str | None:
     if "result" in record:  # an online run (notebook 08)
         training = record["result"]["training"]
         parts = [training["seconds"], training.get("pretrain_seconds", 0.0)]
+    elif "online" in record:  # an offline-to-online run: its pre-training (none for RLPD, SAC) and online phase
+        parts = [record["offline"]["seconds"] or 0.0, record["online"]["seconds"]]
     else:
         parts = list({m["training"]["run"]: m["training"]["seconds"] for m in record["methods"].values()}.values())
     return None if None in parts else sum(parts)
@@ -147,18 +150,25 @@ def _hours(seconds: float | None) -> str:
     return f"{seconds / 3600:.2f}" if seconds >= 36 else f"{seconds:.0f} s"
 
 
-def _options(stage: dict) -> tuple[list[str], list[str]]:
-    """What a stage runs beyond params.yaml: its baseline or benchmark dataset, and its online runs."""
-    chosen = re.findall(r"(?:-p baseline|-p benchmark_dataset|benchmark\.datasets) (\S+)", stage["cmd"])
-    runs = re.search(r"runs: \[([^\]]+)\]", stage["cmd"])
-    return chosen, [] if runs is None else [r.strip() for r in runs.group(1).split(",")]
+def _options(stage: dict) -> tuple[list[str], list[str], list[str]]:
+    """What a stage runs beyond params.yaml: its baseline or benchmark dataset, its online runs (or method), and
+    its training seed."""
+    command = stage["cmd"]
+    chosen = re.findall(r"(?:-p baseline|-p benchmark_dataset|benchmark\.datasets) (\S+)", command)
+    runs = re.search(r"runs: \[([^\]]+)\]", command)
+    found = re.search(r"benchmark\.offline_to_online (\S+) (\S+) --seed (\d+)", command)
+    if found:
+        return [found.group(1)], [found.group(2)], [found.group(3)]
+    return chosen, [] if runs is None else [r.strip() for r in runs.group(1).split(",")], []
 
 
 def _generic(text: str, stage: dict) -> str:
-    """``text`` (a stage's name or output) with its dataset and run named as placeholders, for a shared row."""
-    chosen, runs = _options(stage)
+    """``text`` (a stage's name or output) with its dataset, run and seed named as placeholders, for a shared row."""
+    chosen, runs, seeds = _options(stage)
     for value, placeholder in [(v, "<dataset>") for v in chosen] + [(r, "<run>") for r in runs]:
         text = text.replace(value, placeholder).replace(methods.slug(value), placeholder)
+    for seed in seeds:
+        text = re.sub(rf"(seed|-|@){seed}\b", r"\g<1><seed>", text)
     return text
 
 
@@ -200,15 +210,18 @@ def _row(names: list[str], resolved: dict) -> list[str]:
     """A row's first three cells: its stage (or the pattern of its stages' names), notebook (or module) with the
     datasets, baselines or runs it is run with, and what it writes."""
     options = [_options(resolved[name]) for name in names]
-    chosen = list(dict.fromkeys(v for c, _ in options for v in c))
-    runs = list(dict.fromkeys(r for _, rs in options for r in rs))
+    chosen = list(dict.fromkeys(v for c, _, _ in options for v in c))
+    runs = list(dict.fromkeys(r for _, rs, _ in options for r in rs))
+    seeds = list(dict.fromkeys(s for _, _, ss in options for s in ss))
     if len(names) == 1:
         label, writes = f"`{names[0]}`", _outputs(resolved[names[0]])
     else:
-        label = f"`{_generic(names[0], resolved[names[0]])}` ×{len(names)}"
+        group, _, member = names[0].partition("@")
+        label = f"`{group}{_generic('@' + member, resolved[names[0]])}` ×{len(names)}"
         fullest = sorted(names, key=lambda n: -len(_outputs(resolved[n])))  # the stages that write the most first
         writes = list(dict.fromkeys(_generic(o, resolved[n]) for n in fullest for o in _outputs(resolved[n])))
     shown = ", ".join(f"`{v}`" for v in chosen) + ("; " + ", ".join(runs) if runs else "")
+    shown += f"; seeds {', '.join(seeds)}" if seeds else ""
     runs_what = _notebook(resolved[names[0]])
     return [label, "–" if runs_what is None else runs_what + (f" ({shown})" if shown else ""), ", ".join(writes)]
 

@@ -121,7 +121,7 @@ def test_the_generated_block_is_replaced_and_nothing_else(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "name", ["figures/table2.md", "figures/table_real_world.md", "figures/pipeline.md", "figures/benchmark.md"]
+    "name", ["figures/table2.md", "figures/table_real_world.md", "figures/benchmark.md", "figures/offline_to_online.md"]
 )
 def test_the_readme_holds_the_generated_tables(name):
     table = ROOT / name
