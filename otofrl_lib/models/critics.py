@@ -1,5 +1,6 @@
 """Critics Q(s, a) on the flattened joint state: the twin critics of CQL and IQL, and the batched ensemble of
-TD3, SAC and RLPD."""
+TD3, SAC and RLPD. Both exist because the tracked CQL and IQL checkpoints hold ``TwinQ``'s parameter layout
+(one MLP per critic); new learners take ``QEnsemble``, whose E critics run as one batched product."""
 
 from __future__ import annotations
 
