@@ -1,38 +1,21 @@
 """params.yaml is valid at paper scale, and every section maps onto its dataclass."""
 
+import dataclasses
+
 import pytest
 
 from otofrl_lib import config
 from otofrl_lib.paths import repo_root
 
-SECTIONS = {
-    "sim": config.sim_config,
-    "dataset": config.dataset_config,
-    "offline": config.offline_config,
-    "online": config.online_config,
-    "cql": config.cql_config,
-    "value_rl": config.value_rl_config,
-    "ppo": config.ppo_config,
-    "evaluation": config.eval_config,
-    "results": config.results_config,
-    "realworld": config.realworld_config,
-    "bc": config.bc_config,
-    "iql": config.iql_config,
-    "benchmark": config.benchmark_config,
-}
-
 
 def test_params_yaml_sections_validate():
-    params = config.load_params(repo_root() / "params.yaml")
-    assert set(params) == set(SECTIONS) | {"ablations", "datasets"}
-    for name, build in SECTIONS.items():
-        build(params[name])
-    variants = config.online_variants(params["online"], params["ablations"])
-    assert list(variants) == ["OTOFRL", *params["ablations"]]
-    assert not variants["OTOFRL (fixed RTG)"].use_rtgp and variants["OTOFRL"].use_rtgp
-    datasets = config.dataset_variants(params["datasets"])
-    assert datasets["orca-mixed"].safety_spaces == (0.02, 0.05, 0.1, 0.15, 0.2)
-    ids = [d.dataset_id for d in datasets.values()] + [params["dataset"]["dataset_id"]]
+    sections = config.load_params(repo_root() / "params.yaml")
+    assert set(sections) == {f.name for f in dataclasses.fields(config.Params)}
+    params = config.Params.of(sections)  # every section validated against its dataclass
+    assert list(params.online_variants) == ["OTOFRL", *sections["ablations"]]
+    assert not params.online_variants["OTOFRL (fixed RTG)"].use_rtgp and params.online.use_rtgp
+    assert params.datasets["orca-mixed"].safety_spaces == (0.02, 0.05, 0.1, 0.15, 0.2)
+    ids = [d.dataset_id for d in params.datasets.values()] + [params.dataset.dataset_id]
     assert len(set(ids)) == len(ids)
 
 

@@ -4,7 +4,8 @@ then fine-tuned online (``online_rl``) with D_p kept in the replay.
 * ``IQL``: IQL pre-trained on D_p (``iql``), then the same three losses on D_p and D_o together, exploring by
   sampling its Gaussian (CORL's finetune/iql.py); its actor's step size online is ``online_rl.iql_actor_schedule``.
 * ``TD3+BC``: TD3+BC pre-trained on D_p (``td3_bc``), then TD3 with the cloning term decayed linearly to
-  ``online_rl.td3_bc_end`` and Gaussian exploration noise (Fujimoto and Gu 2021; the decay: ours, README).
+  ``online_rl.td3_bc_end`` and Gaussian exploration noise (Fujimoto and Gu 2021; the decay: ours,
+  docs/benchmark.md).
 * ``RLPD``: no pre-training; SAC with RLPD's critics and symmetric sampling from the first step (``rlpd``).
 * ``SAC``: RLPD's learner with no offline data at all: the control (the same networks, settings and budget).
 
@@ -31,7 +32,7 @@ from otofrl_lib.train import iql, online_rl, rlpd, td3_bc
 from otofrl_lib.train.common import resolve_device, resume_identity, seeded, weights_fingerprint
 
 METHODS = ("IQL", "TD3+BC", "RLPD", "SAC")
-# How each method's fine-tuned row is named (its start is named as the offline method).
+# How each method's rows are named (its start's test result too, in the run's record).
 ONLINE_NAMES = {"IQL": "IQL → online", "TD3+BC": "TD3+BC → TD3", "RLPD": "RLPD", "SAC": "SAC (from scratch)"}
 
 
