@@ -140,3 +140,13 @@ def test_zara1():
     assert present.any(axis=0).all() and np.isfinite(rec.position[present]).all()
     speed = np.linalg.norm(rec.velocity()[present], axis=-1)
     assert np.isfinite(speed).all() and 0.3 < np.median(speed) < 2.0
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    plain = write(tmp_path, walker(3, 0, 60) + walker(4, 20, 90))
+    marked = tmp_path / "marked.txt"
+    marked.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())  # UTF-8 BOM, as Windows editors save
+    want, got = read_ethucy(plain), read_ethucy(marked)
+    np.testing.assert_array_equal(got.time, want.time)
+    np.testing.assert_array_equal(got.ids, want.ids)
+    np.testing.assert_array_equal(got.position, want.position)

@@ -9,7 +9,8 @@ whitespace (tab) separated, four columns
 
 in the world frame. A pedestrian's consecutive samples are 10 frames = 0.4 s apart (so the
 frame rate is 25 frames per second) and it is present only between its first and last sample.
-Blank lines and lines starting with ``#`` are skipped.
+Blank lines and lines starting with ``#`` are skipped, and so is a UTF-8 byte-order mark at the start of
+the file (Windows editors write one; the file is read as ``utf-8-sig``).
 
 The simulator steps every ``dt`` (0.25 s), which the 0.4 s samples do not divide, so each
 track is linearly interpolated onto the uniform clock t_k = t0 + k dt, t0 the file's earliest
@@ -97,7 +98,7 @@ def _parse(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     frames, ids, xy = [], [], []
     latest: dict[int, tuple[str, int]] = {}  # id -> (frame as written, line) of its latest sample
-    with path.open(encoding="utf-8", errors="replace") as lines:  # undecodable bytes fail as non-numeric
+    with path.open(encoding="utf-8-sig", errors="replace") as lines:  # BOM dropped; bad bytes fail as non-numeric
         for number, line in enumerate(lines, start=1):
             text = line.strip()
             if not text or text.startswith("#"):
