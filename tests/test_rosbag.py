@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from otofrl_lib.realworld.rosbag import (
+    PERSON_ARRAY,
     POSE_ARRAY,
     BagError,
     Odometry,
@@ -62,6 +63,39 @@ def test_round_trip_pose_array(tmp_path):
     write_bag(tmp_path / "bag", people=people, odometry=odometry, people_topic="/people", people_type=POSE_ARRAY)
     _assert_people_equal(read_people(tmp_path / "bag", "/people"), people)
     _assert_odometry_equal(read_odometry(tmp_path / "bag", "/odom"), odometry)
+
+
+def _leg_detector(frames: int = 4) -> list[PeopleFrame]:
+    """The walkers as the leg detector reports them: uint32 ids and its own velocity estimates, here not the
+    finite differences (half of them), so that a reader falling back to differences would be caught."""
+    return [
+        PeopleFrame(frame.time, ["0", "4294967295"], frame.position, 0.5 * VELOCITIES)
+        for frame in _walkers(["", ""], frames)
+    ]
+
+
+def test_round_trip_person_array(tmp_path):
+    people, odometry = _leg_detector(), _odometry()
+    write_bag(tmp_path / "bag", people=people, odometry=odometry, people_topic="/people", people_type=PERSON_ARRAY)
+    frames = read_people(tmp_path / "bag", "/people")
+    _assert_people_equal(frames, people)
+    for got in frames:
+        np.testing.assert_allclose(got.velocity, 0.5 * VELOCITIES, rtol=1e-7)  # float32 on the wire
+    for velocity in people_velocities(frames):
+        np.testing.assert_allclose(velocity, 0.5 * VELOCITIES, rtol=1e-7)
+    _assert_odometry_equal(read_odometry(tmp_path / "bag", "/odom"), odometry)
+
+
+def test_person_array_needs_velocities_and_uint32_ids(tmp_path):
+    frames = _walkers(["1", "2"])
+    with pytest.raises(BagError, match=r"PersonArray carries velocities; frame at 12.3 s has none"):
+        write_bag(tmp_path / "a", people=frames, odometry=_odometry(), people_type=PERSON_ARRAY)
+    frames = [PeopleFrame(f.time, ["7", "x"], f.position, np.zeros((2, 2))) for f in frames]
+    with pytest.raises(BagError, match=r"ids are uint32; frame at 12.3 s has id 'x'"):
+        write_bag(tmp_path / "b", people=frames, odometry=_odometry(), people_type=PERSON_ARRAY)
+    with pytest.raises(ValueError, match=r"velocity has shape \(1, 2\), expected \(2, 2\)"):
+        PeopleFrame(0.0, ["1", "2"], np.zeros((2, 2)), np.zeros((1, 2)))
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
 def test_velocities_by_id_with_a_new_track():

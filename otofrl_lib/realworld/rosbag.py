@@ -3,14 +3,17 @@
 Reads (and, for tests and synthetic replays, writes) ROS 2 bags with two streams:
 
 - pedestrians, as ``people_msgs/msg/PositionMeasurementArray`` (the ROS ``people`` stack's message: one
-  measurement per tracked person, with the tracker's id in ``object_id``) or as ``geometry_msgs/msg/PoseArray``
-  (positions only, no ids);
+  measurement per tracked person, with the tracker's id in ``object_id``), as ``leg_detector_msgs/msg/PersonArray``
+  (the ROS 2 leg detector's, which the paper's robot runs: per person a pose, the tracker's ``uint32`` id and
+  its own velocity estimate ``vx``, ``vy``) or as ``geometry_msgs/msg/PoseArray`` (positions only, no ids);
 - the chassis odometry, as ``nav_msgs/msg/Odometry``.
 
 It uses the pure-Python ``rosbags`` library, so it needs no ROS installation: the standard message types come
-from its ROS 2 Humble typestore and the two ``people_msgs`` types, which are not in it, are registered here
-from their .msg definitions. Times are the messages' header stamps in seconds (float64: at Unix-epoch stamps
-that is ~0.2 µs resolution, ample for 10 Hz detections).
+from its ROS 2 Humble typestore and the two ``people_msgs`` and two ``leg_detector_msgs`` types, which are not
+in it, are registered here from their .msg definitions. A frame keeps the velocities its message carries
+(PersonArray's), and ``people_velocities`` uses them rather than finite differences where they are given.
+Times are the messages' header stamps in seconds (float64: at Unix-epoch stamps that is ~0.2 µs resolution,
+ample for 10 Hz detections).
 """
 
 from __future__ import annotations
@@ -32,7 +35,9 @@ from otofrl_lib.sim import libm
 POSITION_MEASUREMENT_ARRAY = "people_msgs/msg/PositionMeasurementArray"
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
-PEOPLE_TYPES = (POSITION_MEASUREMENT_ARRAY, POSE_ARRAY)
+PERSON_ARRAY = "leg_detector_msgs/msg/PersonArray"
+PEOPLE_TYPES = (POSITION_MEASUREMENT_ARRAY, PERSON_ARRAY, POSE_ARRAY)
+UINT32_MAX = 2**32 - 1  # PersonArray's ids are uint32
 
 # people_msgs/msg/*.msg of wg-perception/people. `byte` is kept as upstream writes it (ROS 2 reads it as an
 # octet; one byte on the wire either way), so the type hash matches the one ROS 2 computes for the package.
@@ -52,6 +57,19 @@ people_msgs/PositionMeasurement[] people
 float32[] cooccurrence
 """,
 }
+# leg_detector_msgs/msg/*.msg of the ROS 2 leg detector: a tracked person with the tracker's velocity estimate.
+_LEG_DETECTOR_MSGS = {
+    "leg_detector_msgs/msg/Person": """
+geometry_msgs/Pose pose
+uint32 id
+float32 vx
+float32 vy
+""",
+    PERSON_ARRAY: """
+std_msgs/Header header
+leg_detector_msgs/Person[] people
+""",
+}
 _CHILD_FRAME = "base_link"
 
 
@@ -66,6 +84,14 @@ class PeopleFrame:
     time: float  # s
     ids: list[str]  # detector track ids ('' when the message has none, PoseArray)
     position: np.ndarray  # [P, 2] m, in the message's frame
+    velocity: np.ndarray | None = None  # [P, 2] m/s, the detector's estimate (PersonArray); None: not in the message
+
+    def __post_init__(self):
+        shape = (len(self.ids), 2)
+        if self.velocity is not None and np.shape(self.velocity) != shape:
+            raise ValueError(
+                f"PeopleFrame at {self.time} s: velocity has shape {np.shape(self.velocity)}, expected {shape}"
+            )
 
 
 @dataclass(frozen=True)
@@ -80,10 +106,11 @@ class Odometry:
 
 @cache
 def _typestore() -> Typestore:
-    """Humble's standard types plus people_msgs; built once, since parsing and code generation take a while."""
+    """Humble's standard types plus people_msgs and leg_detector_msgs; built once, since parsing and code
+    generation take a while."""
     store = get_typestore(Stores.ROS2_HUMBLE)
     types = {}
-    for name, text in _PEOPLE_MSGS.items():
+    for name, text in {**_PEOPLE_MSGS, **_LEG_DETECTOR_MSGS}.items():
         types.update(get_types_from_msg(text, name))
     store.register(types)
     return store
@@ -117,24 +144,32 @@ def _messages(path: str | Path, topic: str, accepted: tuple[str, ...]) -> tuple[
         return msgtype, [store.deserialize_cdr(data, msgtype) for _, _, data in raw]
 
 
+def _planar(pairs: list[tuple[float, float]]) -> np.ndarray:  # [P, 2] float64, also for P = 0
+    return np.array(pairs, dtype=np.float64).reshape(-1, 2)
+
+
+def _frame(msgtype: str, msg: Any) -> PeopleFrame:
+    """One message as a frame: its people's ids, x and y, and the velocities if the type carries them."""
+    time = _seconds(msg.header.stamp)
+    if msgtype == POSITION_MEASUREMENT_ARRAY:
+        xy = [(person.pos.x, person.pos.y) for person in msg.people]
+        return PeopleFrame(time, [person.object_id for person in msg.people], _planar(xy))
+    if msgtype == PERSON_ARRAY:
+        xy = [(person.pose.position.x, person.pose.position.y) for person in msg.people]
+        velocity = _planar([(person.vx, person.vy) for person in msg.people])
+        return PeopleFrame(time, [str(person.id) for person in msg.people], _planar(xy), velocity)
+    return PeopleFrame(time, [""] * len(msg.poses), _planar([(pose.position.x, pose.position.y) for pose in msg.poses]))
+
+
 def read_people(path: str | Path, topic: str) -> list[PeopleFrame]:
     """Pedestrian frames of ``topic``, sorted by header stamp (the bag's order is arrival order, which can differ).
 
-    Accepts ``people_msgs/msg/PositionMeasurementArray`` (ids from ``object_id``) and ``geometry_msgs/msg/PoseArray``
+    Accepts ``people_msgs/msg/PositionMeasurementArray`` (ids from ``object_id``), ``leg_detector_msgs/msg/PersonArray``
+    (ids: the tracker's ``id`` as a decimal string; velocities from ``vx``, ``vy``) and ``geometry_msgs/msg/PoseArray``
     (ids ''). Only x and y are kept: the navigation is planar.
     """
     msgtype, messages = _messages(path, topic, PEOPLE_TYPES)
-    frames = []
-    for msg in messages:
-        if msgtype == POSITION_MEASUREMENT_ARRAY:
-            ids = [person.object_id for person in msg.people]
-            xy = [(person.pos.x, person.pos.y) for person in msg.people]
-        else:
-            ids = [""] * len(msg.poses)
-            xy = [(pose.position.x, pose.position.y) for pose in msg.poses]
-        position = np.array(xy, dtype=np.float64).reshape(-1, 2)  # [P, 2]
-        frames.append(PeopleFrame(time=_seconds(msg.header.stamp), ids=ids, position=position))
-    return sorted(frames, key=lambda frame: frame.time)
+    return sorted((_frame(msgtype, msg) for msg in messages), key=lambda frame: frame.time)
 
 
 def read_odometry(path: str | Path, topic: str) -> Odometry:
@@ -185,7 +220,9 @@ def _matches(previous: PeopleFrame, frame: PeopleFrame, max_speed: float) -> lis
 
 
 def people_velocities(frames: list[PeopleFrame], max_speed: float = 2.5) -> list[np.ndarray]:
-    """Per-frame [P, 2] pedestrian velocities, by finite differences of the same person's positions.
+    """Per-frame [P, 2] pedestrian velocities: the message's own where it gives them (``PeopleFrame.velocity``,
+    the tracker's estimate, which a replay should not second-guess), else finite differences of the same
+    person's positions.
 
     A detection matched in the previous frame (``_matches``) gets its displacement since then over Δt;
     one that starts a track (the first frame's, or unmatched) gets its displacement to the next frame,
@@ -205,7 +242,7 @@ def people_velocities(frames: list[PeopleFrame], max_speed: float = 2.5) -> list
             velocities[k - 1][past[starts]] = step[starts]
     for velocity in velocities:
         velocity[np.isnan(velocity)] = 0.0  # a track seen in one frame only
-    return velocities
+    return [v if f.velocity is None else np.array(f.velocity, dtype=np.float64) for f, v in zip(frames, velocities)]
 
 
 def _header(store: Typestore, time: float, frame_id: str) -> Any:
@@ -215,9 +252,38 @@ def _header(store: Typestore, time: float, frame_id: str) -> Any:
     )
 
 
+def _tracker_id(frame: PeopleFrame, track: str) -> int:
+    """A frame's id as PersonArray's uint32, or a BagError naming the id and the frame."""
+    if not (track.isdecimal() and int(track) <= UINT32_MAX):
+        raise BagError(f"{PERSON_ARRAY} ids are uint32; frame at {frame.time} s has id {track!r}")
+    return int(track)
+
+
+def _person_array(store: Typestore, frame: PeopleFrame, header: Any) -> Any:
+    """The frame as the leg detector publishes it; its velocities must be given, as the message carries them."""
+    t = store.types
+    if frame.velocity is None:
+        raise BagError(f"{PERSON_ARRAY} carries velocities; frame at {frame.time} s has none (PeopleFrame.velocity)")
+    identity = t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    people = [
+        t["leg_detector_msgs/msg/Person"](
+            pose=t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=identity
+            ),
+            id=_tracker_id(frame, track),
+            vx=vx,
+            vy=vy,
+        )
+        for track, (x, y), (vx, vy) in zip(frame.ids, frame.position.tolist(), np.asarray(frame.velocity).tolist())
+    ]
+    return t[PERSON_ARRAY](header=header, people=people)
+
+
 def _people_message(store: Typestore, frame: PeopleFrame, people_type: str, frame_id: str) -> Any:
     t = store.types
     header = _header(store, frame.time, frame_id)
+    if people_type == PERSON_ARRAY:
+        return _person_array(store, frame, header)
     if people_type == POSE_ARRAY:
         identity = t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
         poses = [
