@@ -47,8 +47,9 @@ def usage_error(capsys, argv: list[str]) -> str:
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert err.endswith("\n") and err.splitlines()[-1].startswith(PROG_ERROR), err
-    return err.splitlines()[-1].removeprefix(PROG_ERROR)
+    usage, error = err.split(PROG_ERROR)  # argparse's usage lines, then the error: one line, the last
+    assert usage.startswith("usage: ") and error.endswith("\n") and "\n" not in error[:-1], err
+    return error[:-1]
 
 
 def test_nan_metrics_print_as_null_and_params_come_from_the_file(tmp_path, capsys):
@@ -83,6 +84,13 @@ def test_strict_json_replaces_every_non_finite_float():
 def test_bad_numbers_and_files_name_their_argument(tmp_path, capsys, extra, argument, detail):
     line = usage_error(capsys, ["evaluate", "--trajectories", str(ZARA1), "--method", "ORCA", *extra])
     assert line.startswith(f"argument {argument}: ") and detail in line
+
+
+def test_a_malformed_params_file_is_one_line(tmp_path, capsys):
+    params = tmp_path / "params.yaml"
+    params.write_text("sim: [1,\n  2\nrealworld: {\n")
+    line = usage_error(capsys, ["evaluate", "--trajectories", str(ZARA1), "--method", "ORCA", "--params", str(params)])
+    assert line.startswith(f"argument --params: {params}: not valid YAML")
 
 
 def test_bad_trajectories_name_the_argument(tmp_path, capsys):

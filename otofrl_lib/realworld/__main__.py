@@ -74,6 +74,13 @@ def _repository() -> Path | None:
         return None
 
 
+def _fail(parser: argparse.ArgumentParser, argument: str | None, err: Exception):
+    """Stop as a usage error of ``argument`` (status 2), its message on one line: a YAML parser's message
+    spans several, and a user error must read as one line, not as a traceback."""
+    message = "; ".join(line.strip() for line in str(err).splitlines() if line.strip())
+    parser.error(f"argument {argument}: {message}" if argument else message)
+
+
 def _params(parser: argparse.ArgumentParser, path: str | None, repository: Path | None) -> Params:
     """The parameters of ``--params``, else of the repository's params.yaml, else the defaults."""
     if path is None and repository is None:
@@ -82,7 +89,7 @@ def _params(parser: argparse.ArgumentParser, path: str | None, repository: Path 
     try:
         return Params.load(source)
     except (FileNotFoundError, ValueError) as err:  # ConfigError is a ValueError
-        parser.error(f"argument --params: {err}" if path is not None else str(err))
+        _fail(parser, "--params" if path is not None else None, err)
 
 
 def _trajectory_file(parser: argparse.ArgumentParser, text: str) -> Path:
@@ -100,7 +107,7 @@ def _policy(parser: argparse.ArgumentParser, name: str, params: Params, root: Pa
     try:
         return methods.load_policy(name, params=params, root=root)
     except (FileNotFoundError, ValueError) as err:  # CheckpointError is a ValueError
-        parser.error(f"argument --method: {err}")
+        _fail(parser, "--method", err)
 
 
 def _world(parser: argparse.ArgumentParser, path: Path, params: Params) -> RecordedCrowd:
@@ -108,7 +115,7 @@ def _world(parser: argparse.ArgumentParser, path: Path, params: Params) -> Recor
     try:
         return recorded_crowd(path, params.realworld, params.sim)
     except (OSError, ValueError) as err:  # TrajectoryFileError is a ValueError
-        parser.error(f"argument --trajectories: {err}")
+        _fail(parser, "--trajectories", err)
 
 
 def strict_json(value):
