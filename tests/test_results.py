@@ -454,3 +454,20 @@ def test_the_readme_status_quotes_the_tracked_records():
         assert online <= benchmark_success(name, start), f"the README's status says {run!r} adds nothing on {name!r}"
     for text in quoted:
         assert text in status, f"the README's status should say {text!r}, as the tracked records give"
+
+
+def test_the_readme_status_quotes_the_offline_to_online_runs():
+    """The status's sentence on the Markov offline-to-online runs, read back from the results stage's summary."""
+    cells = json.loads((ROOT / "data" / "metrics" / "offline_to_online.json").read_text())["cells"]["orca"]
+    td3, iql = cells["TD3+BC"], cells["IQL"]
+    status = " ".join(_status((ROOT / "README.md").read_text()).split())
+    quoted = [
+        f"TD3+BC's validation-selected starts succeed in {100 * td3['start'][0]:.1f} % of the test scenarios over "
+        f"{len(td3['seeds'])} seeds",
+        f"take them to {100 * td3['end'][0]:.1f} %",
+        f"IQL's from {100 * iql['start'][0]:.1f} % to {100 * iql['end'][0]:.1f} % over {len(iql['seeds'])} seeds",
+    ]
+    for text in quoted:
+        assert text in status, f"the README's status should say {text!r}, as the tracked records give"
+    offline = json.loads((ROOT / "data" / "metrics" / "benchmark.json").read_text())["datasets"]["orca"]["methods"]
+    assert td3["start"][0] > max(m["success"][0] for m in offline.values()), "'far above every offline row there'"
