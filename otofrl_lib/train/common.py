@@ -83,7 +83,7 @@ def autocast(device: torch.device, precision: str):
     precision = resolve_precision(precision, device)
     if precision == "bf16" and device.type == "cpu" and not cpu_multiplies_bf16():
         warnings.warn(
-            "offline.precision = 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
+            "precision 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
             "bf16 matrices in a scalar loop here, much slower than 'fp32' (python -m otofrl_lib.bench "
             "train). A run resumes across precisions, so 'fp32' can take over an interrupted run.",
             RuntimeWarning,
@@ -166,6 +166,31 @@ def optimizer_step(
             "stopping before the weights turn non-finite"
         )
     opt.step()
+
+
+class TrainerState:
+    """``state_dict`` and ``load_state_dict`` for a trainer: everything an update reads or changes, named by
+    the class in ``_MODULES`` (networks, optimisers, schedules: their own state dicts), ``_TENSORS`` (bare
+    learnable tensors, copied back in place because the optimisers hold these very tensors) and ``_VALUES``
+    (plain numbers such as the update count)."""
+
+    _MODULES: tuple[str, ...] = ()
+    _TENSORS: tuple[str, ...] = ()
+    _VALUES: tuple[str, ...] = ("updates",)
+
+    def state_dict(self) -> dict:
+        state = {name: getattr(self, name).state_dict() for name in self._MODULES}
+        state |= {name: getattr(self, name).detach().clone() for name in self._TENSORS}
+        return state | {name: getattr(self, name) for name in self._VALUES}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in self._MODULES:
+            getattr(self, name).load_state_dict(state[name])
+        with torch.no_grad():
+            for name in self._TENSORS:
+                getattr(self, name).copy_(state[name])
+        for name in self._VALUES:
+            setattr(self, name, state[name])
 
 
 def non_finite_entries(state, prefix: str = "") -> list[str]:

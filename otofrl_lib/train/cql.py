@@ -35,10 +35,10 @@ from otofrl_lib.models.actors import TanhGaussianActor
 from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.actor import ActorPolicy
-from otofrl_lib.train.common import TrainingRun, optimizer_step, resume_identity, train_on_transitions
+from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, resume_identity, train_on_transitions
 
 
-class CQL:
+class CQL(TrainerState):
     """The actor, the twin critics and their targets, the temperatures, their optimisers."""
 
     def __init__(self, cfg: CQLConfig, state_dim: int, act_dim: int, v_max: float, device: torch.device):
@@ -135,23 +135,7 @@ class CQL:
         return ActorPolicy(self.actor, name)
 
     _MODULES = ("actor", "critic", "target", "actor_opt", "temperature_opt", "critic_opt", "alpha_opt")
-
-    def state_dict(self) -> dict:
-        """Everything an update reads or changes."""
-        state = {name: getattr(self, name).state_dict() for name in self._MODULES}
-        return state | {
-            "log_temperature": self.log_temperature.detach().clone(),
-            "log_alpha": self.log_alpha.detach().clone(),
-            "updates": self.updates,
-        }
-
-    def load_state_dict(self, state: dict) -> None:
-        for name in self._MODULES:
-            getattr(self, name).load_state_dict(state[name])
-        with torch.no_grad():  # in place: the optimisers hold these very tensors
-            self.log_temperature.copy_(state["log_temperature"])
-            self.log_alpha.copy_(state["log_alpha"])
-        self.updates = state["updates"]
+    _TENSORS = ("log_temperature", "log_alpha")
 
 
 def run_identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:

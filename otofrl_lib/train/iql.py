@@ -41,7 +41,7 @@ from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.models.iql import GaussianActor, ValueNet
 from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.actor import ActorPolicy
-from otofrl_lib.train.common import TrainingRun, optimizer_step, resume_identity, train_on_transitions
+from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, resume_identity, train_on_transitions
 from otofrl_lib.train.losses import expectile_loss
 
 
@@ -59,7 +59,7 @@ class MeanPolicy(ActorPolicy):
         return self.actor(states).mean.cpu().numpy()
 
 
-class IQL:
+class IQL(TrainerState):
     """The actor, the twin critics and their targets, the value, their optimisers, the actor's schedule."""
 
     def __init__(self, cfg: IQLConfig, state_dim: int, act_dim: int, v_max: float, device: torch.device):
@@ -120,15 +120,6 @@ class IQL:
         return MeanPolicy(self.actor, name)
 
     _MODULES = ("actor", "critic", "target", "value", "actor_opt", "critic_opt", "value_opt", "actor_schedule")
-
-    def state_dict(self) -> dict:
-        """Everything an update reads or changes."""
-        return {name: getattr(self, name).state_dict() for name in self._MODULES} | {"updates": self.updates}
-
-    def load_state_dict(self, state: dict) -> None:
-        for name in self._MODULES:
-            getattr(self, name).load_state_dict(state[name])
-        self.updates = state["updates"]
 
 
 def run_identity(cfg: IQLConfig, data: dict[str, np.ndarray]) -> dict:

@@ -25,10 +25,10 @@ from otofrl_lib.config import RLPDConfig
 from otofrl_lib.models.actors import TanhGaussianActor
 from otofrl_lib.models.critics import QEnsemble
 from otofrl_lib.policies.actor import ActorPolicy, SampledActionPolicy
-from otofrl_lib.train.common import optimizer_step
+from otofrl_lib.train.common import TrainerState, optimizer_step
 
 
-class RLPD:
+class RLPD(TrainerState):
     """The squashed-Gaussian actor, the critic ensemble and its target, the temperature, their optimisers."""
 
     def __init__(self, cfg: RLPDConfig, state_dim: int, act_dim: int, v_max: float, device: torch.device):
@@ -86,15 +86,4 @@ class RLPD:
         return SampledActionPolicy(self.actor, name)
 
     _MODULES = ("actor", "critic", "target", "actor_opt", "critic_opt", "temperature_opt")
-
-    def state_dict(self) -> dict:
-        """Everything an update reads or changes."""
-        modules = {name: getattr(self, name).state_dict() for name in self._MODULES}
-        return modules | {"log_temperature": self.log_temperature.detach().clone(), "updates": self.updates}
-
-    def load_state_dict(self, state: dict) -> None:
-        for name in self._MODULES:
-            getattr(self, name).load_state_dict(state[name])
-        with torch.no_grad():
-            self.log_temperature.copy_(state["log_temperature"])
-        self.updates = state["updates"]
+    _TENSORS = ("log_temperature",)

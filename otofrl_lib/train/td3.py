@@ -25,7 +25,7 @@ import torch
 from otofrl_lib.config import OnlineConfig
 from otofrl_lib.models.critics import QEnsemble
 from otofrl_lib.replay import HybridReplay
-from otofrl_lib.train.common import optimizer_step, to_tensors
+from otofrl_lib.train.common import TrainerState, optimizer_step, to_tensors
 
 
 def smoothed_actions(actions: torch.Tensor, noise: float, clip: float, v_max: float) -> torch.Tensor:  # [B, A]
@@ -74,7 +74,7 @@ def last_states(states: torch.Tensor) -> torch.Tensor:  # [B, K, N, F] -> [B, N 
     return states[:, -1].reshape(len(states), -1)
 
 
-class SequenceTD3:
+class SequenceTD3(TrainerState):
     """Twin critics, their target and the sequence policy's Polyak target (module docstring).
 
     ``policy`` is the DT (or ODT) being fine-tuned; ``state_statistics`` (mean, std) [N * F] each standardise
@@ -152,11 +152,3 @@ class SequenceTD3:
         polyak(((self.critic, self.critic_target), (policy, self.policy_target)), self.cfg.dt_td3_tau)
 
     _MODULES = ("critic", "critic_target", "policy_target", "opt")
-
-    def state_dict(self) -> dict:
-        return {name: getattr(self, name).state_dict() for name in self._MODULES} | {"updates": self.updates}
-
-    def load_state_dict(self, state: dict) -> None:
-        for name in self._MODULES:
-            getattr(self, name).load_state_dict(state[name])
-        self.updates = state["updates"]

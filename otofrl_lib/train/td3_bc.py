@@ -31,7 +31,7 @@ from otofrl_lib.models.critics import QEnsemble
 from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.train import td3
-from otofrl_lib.train.common import TrainingRun, optimizer_step, resume_identity, train_on_transitions
+from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, resume_identity, train_on_transitions
 
 
 class DeterministicPolicy(Policy):
@@ -50,7 +50,7 @@ class DeterministicPolicy(Policy):
         return actions.cpu().numpy()
 
 
-class TD3BC:
+class TD3BC(TrainerState):
     """The deterministic actor, the twin critics, their targets and optimisers; ``bc_weight`` 1 offline."""
 
     def __init__(self, cfg: TD3BCConfig, state_dim: int, act_dim: int, v_max: float, device: torch.device):
@@ -96,16 +96,7 @@ class TD3BC:
         return DeterministicPolicy(self.actor, name, noise * self.v_max)
 
     _MODULES = ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt")
-
-    def state_dict(self) -> dict:
-        """Everything an update reads or changes."""
-        modules = {name: getattr(self, name).state_dict() for name in self._MODULES}
-        return modules | {"updates": self.updates, "bc_weight": self.bc_weight}
-
-    def load_state_dict(self, state: dict) -> None:
-        for name in self._MODULES:
-            getattr(self, name).load_state_dict(state[name])
-        self.updates, self.bc_weight = state["updates"], state["bc_weight"]
+    _VALUES = ("updates", "bc_weight")
 
 
 def run_identity(cfg: TD3BCConfig, data: dict[str, np.ndarray]) -> dict:
