@@ -10,10 +10,11 @@ export MPLBACKEND := Agg
 
 .PHONY: setup repro test smoke lab bench
 
-$(STAMP): requirements.txt pyproject.toml
+$(STAMP): requirements.txt requirements-d3rlpy.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps -r requirements-d3rlpy.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
@@ -48,4 +49,4 @@ lab: setup
 	jupyter lab --notebook-dir=notebooks
 
 bench: setup
-	for name in sim train baselines; do $(PY) -m otofrl_lib.bench $$name || exit 1; done
+	for name in sim train baselines online; do $(PY) -m otofrl_lib.bench $$name || exit 1; done

@@ -625,6 +625,10 @@ online_rl:
   # weight of TD3+BC's cloning term at the end of the online budget, decayed linearly from 1 (0: TD3 at the end;
   # 1: kept)
   td3_bc_end: 0.0
+  # arithmetic of the updates' forward passes: 'fp32', 'bf16' (matrix products in bfloat16, weights, gradients
+  # and optimiser states fp32: train.common.autocast) or 'auto' (bf16 where the device multiplies it natively);
+  # the tracked runs are fp32; python -m otofrl_lib.bench online times both
+  precision: fp32
   # iterations between validation rollouts (learning curve; 10: ~5e3 transitions)
   eval_every: 10
   # validation scenarios per learning-curve point

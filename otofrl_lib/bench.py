@@ -15,6 +15,10 @@ to back, with the speedups; CQL's updates per second and the DT's evaluation thr
 ``baselines``: decisions per second of SARL's and LSTM-RL's 81-action lookahead, batched
 against one action at a time (CrowdNav's loop), with a check that both choose alike; and
 DS-RNN's PPO in environment steps per second, collecting alone and with its updates.
+``online``: the offline-to-online loop (``train.online_rl``) with IQL against d3rlpy's ``fit_online`` with its
+IQL, in online transitions per second, updates included, at the same update-to-data ratio (1), networks
+(2 x 256), batch (256) and threads, both from the same ORCA episodes as D_p; ours in fp32 and in bf16
+(``online_rl.precision``), and the ratios.
 
 The last line of stdout is one JSON object; progress bars go to stderr; nothing asserts on
 timings.
@@ -551,7 +555,122 @@ def _ppo_steps_per_s(rollouts, warmup: int, min_seconds: float) -> dict:
     }
 
 
-BENCHMARKS = {"sim": sim, "train": train, "baselines": baselines}
+def online(transitions=1000, warmup=500, repeats=5, offline_episodes=500, episodes_per_iteration=None):
+    """Online transitions per second, updates included, of our loop (``train.online_rl.finetune``) and of d3rlpy's
+    ``fit_online``, both with IQL at the ``iql`` section's sizes from ``offline_episodes`` ORCA episodes as D_p
+    (standardised states), one update of 256 per transition, on torch's threads. d3rlpy steps one environment at
+    a time (its loop); ours plays ``episodes_per_iteration`` episodes at once (default ``online_rl``'s), then takes
+    their updates, in fp32 and in bf16 (``online_rl.precision``). Each learner first runs ``warmup`` untimed
+    transitions (allocation, caches), then ``repeats`` rounds time each of them over ``transitions``, one after
+    the other, so that a load on the machine that comes and goes falls on all alike; rates and ratios (ours over
+    d3rlpy's) are the medians over the rounds, the ratios taken within each round."""
+    import torch
+
+    from otofrl_lib.d3rlpy_bridge import import_d3rlpy
+    from otofrl_lib.data import dataset
+    from otofrl_lib.data.transitions import flat_transitions
+    from otofrl_lib.models.standardize import feature_statistics
+
+    d3rlpy = import_d3rlpy()
+    params = config.Params.load(repo_root() / "params.yaml")
+    if episodes_per_iteration is not None:
+        online_cfg = dataclasses.replace(params.online_rl, episodes_per_iteration=episodes_per_iteration)
+        params = dataclasses.replace(params, online_rl=config.validate(online_cfg, "online_rl"))
+    cfg = config.dataset_config(n_episodes=offline_episodes, batch_size=min(offline_episodes, 1024))
+    episodes = dataset.collect(params.sim, cfg, progress=False)
+    data = flat_transitions(episodes)
+    mean, std = feature_statistics(data["states"])
+    loops = {
+        f"ours_{precision}": _our_online_loop(data, mean, std, params, precision) for precision in ("fp32", "bf16")
+    }
+    loops["d3rlpy"] = _d3rlpy_online_loop(d3rlpy, episodes, mean, std, params.iql)
+    for run in loops.values():
+        run(warmup)
+    rounds = [{name: run(transitions) for name, run in loops.items()} for _ in range(repeats)]
+    iql_cfg = params.iql
+    return {
+        "benchmark": "online",
+        "method": "IQL",
+        "transitions": transitions,
+        "warmup": warmup,
+        "repeats": repeats,
+        "offline_transitions": len(data["states"]),
+        "batch_size": iql_cfg.batch_size,
+        "hidden": [iql_cfg.hidden] * iql_cfg.layers,
+        "updates_per_transition": 1,
+        "episodes_per_iteration": params.online_rl.episodes_per_iteration,
+        "torch_threads": torch.get_num_threads(),
+        "d3rlpy": d3rlpy.__version__,
+        "rounds": rounds,
+        "transitions_per_s": {name: float(np.median([r[name] for r in rounds])) for name in loops},
+        "ratio": {
+            name: float(np.median([r[name] / r["d3rlpy"] for r in rounds])) for name in loops if name != "d3rlpy"
+        },
+    }
+
+
+def _our_online_loop(data, mean, std, params, precision):
+    """A function that runs our online loop with one IQL learner over (about) n more transitions and returns
+    its transitions per second (the loop plays whole iterations: it may run a little past n)."""
+    import torch
+
+    from otofrl_lib.train import iql, online_rl
+    from otofrl_lib.train.offline_to_online import adapt_iql
+
+    torch.manual_seed(0)
+    learner = iql.IQL(
+        params.iql, data["states"].shape[1], data["actions"].shape[1], params.sim.v_max, torch.device("cpu")
+    )
+    learner.set_state_statistics(mean, std)
+    method = adapt_iql(learner, params.online_rl, "IQL")
+
+    def run(n: int) -> float:
+        cfg = dataclasses.replace(params.online_rl, transitions=n, precision=precision)
+        start = time.perf_counter()
+        done = online_rl.finetune(method, data, params.sim, cfg, params.iql.batch_size, identity={}, progress=False)
+        return done.online_transitions / (time.perf_counter() - start)
+
+    return run
+
+
+def _d3rlpy_online_loop(d3rlpy, episodes, mean, std, iql_cfg):
+    """The same for d3rlpy's ``fit_online`` with its IQL at our settings, on our environment with its [N, 13]
+    observation flattened, D_p in its replay buffer (D_o appended there, as ours)."""
+    import gymnasium
+
+    import otofrl_lib
+    from otofrl_lib.d3rlpy_bridge import quiet, replay_buffer
+
+    hidden = [iql_cfg.hidden] * iql_cfg.layers
+    buffer = replay_buffer(d3rlpy, episodes)
+    with quiet():
+        algo = d3rlpy.algos.IQLConfig(
+            batch_size=iql_cfg.batch_size,
+            gamma=iql_cfg.gamma,
+            actor_learning_rate=iql_cfg.actor_learning_rate,
+            critic_learning_rate=iql_cfg.critic_learning_rate,
+            actor_encoder_factory=d3rlpy.models.VectorEncoderFactory(hidden),
+            critic_encoder_factory=d3rlpy.models.VectorEncoderFactory(hidden),
+            value_encoder_factory=d3rlpy.models.VectorEncoderFactory(hidden),
+            tau=iql_cfg.tau,
+            expectile=iql_cfg.expectile,
+            weight_temp=iql_cfg.beta,
+            max_weight=iql_cfg.max_weight,
+            observation_scaler=d3rlpy.preprocessing.StandardObservationScaler(mean=mean, std=std),
+        ).create(device="cpu:0")
+    env = gymnasium.wrappers.FlattenObservation(gymnasium.make(otofrl_lib.ENV_ID))
+    no_logs = {"logger_adapter": d3rlpy.logging.NoopAdapterFactory(), "show_progress": False, "save_interval": 10**9}
+
+    def run(n: int) -> float:
+        with quiet():
+            start = time.perf_counter()
+            algo.fit_online(env, buffer, n_steps=n, n_steps_per_epoch=n, **no_logs)
+            return n / (time.perf_counter() - start)
+
+    return run
+
+
+BENCHMARKS = {"sim": sim, "train": train, "baselines": baselines, "online": online}
 
 
 def main(argv=None) -> dict:
@@ -568,7 +687,13 @@ def main(argv=None) -> dict:
     parser.add_argument(
         "--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 10⁴)"
     )
-    parser.add_argument("--repeats", type=int, help="timed pairs (reference, fast) per cell (train: 3)")
+    parser.add_argument(
+        "--repeats", type=int, help="train: timed pairs (reference, fast) per cell (3); online: timed rounds (5)"
+    )
+    parser.add_argument(
+        "--transitions", type=int, help="timed online transitions of each loop per round (online: 1000)"
+    )
+    parser.add_argument("--episodes-per-iteration", type=int, help="episodes our loop plays at once (online: 8)")
     parser.add_argument("--out", type=Path, help="also write the JSON to this file (a temporary file, then renamed)")
     args = parser.parse_args(argv)
     # Flags left out fall back to the benchmark's own defaults.

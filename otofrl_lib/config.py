@@ -935,6 +935,13 @@ class OnlineRLConfig(TrainerConfig):
     )
     eval_every: int = positive("iterations between validation rollouts (learning curve; 10: ~5e3 transitions)", 10)
     checkpoint_every: int = positive("iterations between checkpoints of a run that can be resumed", 10)
+    precision: str = one_of(
+        "arithmetic of the updates' forward passes: 'fp32', 'bf16' (matrix products in bfloat16, weights, "
+        "gradients and optimiser states fp32: train.common.autocast) or 'auto' (bf16 where the device multiplies "
+        "it natively); the tracked runs are fp32; python -m otofrl_lib.bench online times both",
+        "fp32",
+        PRECISIONS,
+    )
 
 
 def online_rl_config(values: dict | None = None, **overrides) -> OnlineRLConfig:

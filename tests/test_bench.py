@@ -120,3 +120,13 @@ def test_baselines_benchmark_matches_the_one_at_a_time_reference(capsys):
     assert ppo["rollouts_collected"] == ppo["rollouts_trained"] == 1
     assert ppo["train_steps_per_s"] > 0 and ppo["collect_steps_per_s"] > ppo["train_steps_per_s"]
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "baselines"
+
+
+def test_online_benchmark_times_our_loop_and_d3rlpys_on_the_same_settings(capsys):
+    argv = ["online", "--transitions", "20", "--warmup", "10", "--repeats", "1", "--offline-episodes", "2"]
+    result = bench.main(argv + ["--episodes-per-iteration", "1"])
+    rates = result["transitions_per_s"]
+    assert set(rates) == {"d3rlpy", "ours_fp32", "ours_bf16"} and min(rates.values()) > 0
+    assert result["ratio"] == {name: rates[name] / rates["d3rlpy"] for name in ("ours_fp32", "ours_bf16")}
+    assert result["d3rlpy"] == "2.8.1" and result["hidden"] == [256, 256] and result["updates_per_transition"] == 1
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["benchmark"] == "online"

@@ -94,6 +94,18 @@ def test_td3_decays_its_cloning_or_keeps_it_and_iql_steps_at_a_constant_rate_onl
     assert run.learner.learner.actor_opt.param_groups[0]["lr"] == params.iql.actor_learning_rate
 
 
+def test_bf16_online_updates_track_fp32(data, tmp_path):
+    def run(folder, precision):
+        params = dataclasses.replace(TINY, online_rl=dataclasses.replace(TINY.online_rl, precision=precision))
+        begun = offline_to_online.start("IQL", data, SIM, params, tmp_path / folder, progress=False)
+        return offline_to_online.finetune(begun, "IQL", data, SIM, params, tmp_path / folder, progress=False)
+
+    fp32, bf16 = run("fp32", "fp32"), run("bf16", "bf16")
+    for key in ("critic_loss", "value_loss", "actor_loss"):
+        assert bf16.history[key] == pytest.approx(fp32.history[key], rel=0.1, abs=1e-3), key
+        assert bf16.history[key] != fp32.history[key], f"bf16 left {key} unchanged: not in effect"
+
+
 def test_sac_from_scratch_reads_no_offline_data_and_unknown_methods_are_refused(data, tmp_path):
     begun = offline_to_online.start("SAC", data, SIM, TINY, tmp_path, progress=False)
     assert begun.method.offline_fraction is None

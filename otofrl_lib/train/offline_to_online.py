@@ -107,7 +107,7 @@ def run_params(params: Params, seed: int) -> Params:
     )
 
 
-def _iql_online(learner: iql.IQL, cfg: OnlineRLConfig, method: str) -> OnlineMethod:
+def adapt_iql(learner: iql.IQL, cfg: OnlineRLConfig, method: str) -> OnlineMethod:
     if cfg.iql_actor_schedule == "constant":  # the offline cosine ended at 0: online steps at the offline start's
         for group in learner.actor_opt.param_groups:
             group["lr"] = learner.cfg.actor_learning_rate
@@ -116,7 +116,7 @@ def _iql_online(learner: iql.IQL, cfg: OnlineRLConfig, method: str) -> OnlineMet
     return OnlineMethod(learner, name, lambda: SampledActionPolicy(learner.actor, name))
 
 
-def _td3_online(learner: td3_bc.TD3BC, cfg: OnlineRLConfig, method: str) -> OnlineMethod:
+def adapt_td3(learner: td3_bc.TD3BC, cfg: OnlineRLConfig, method: str) -> OnlineMethod:
     end = 1.0 if method == "TD3+BC kept" else cfg.td3_bc_end
 
     def decay(fraction: float) -> None:
@@ -154,7 +154,7 @@ def start(
             cfg.offline_fraction if method == "RLPD" else None,
         )
         return Start(online, None, None, None)
-    train, adapt = (iql.train_iql, _iql_online) if method == "IQL" else (td3_bc.train_td3_bc, _td3_online)
+    train, adapt = (iql.train_iql, adapt_iql) if method == "IQL" else (td3_bc.train_td3_bc, adapt_td3)
     cfg = getattr(params, SECTIONS[method])
     run = train(data, sim, cfg, checkpoint=run_dir / "offline.pt", validation=cfg.validation, progress=progress)
     if run.selected is None:

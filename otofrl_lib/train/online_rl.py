@@ -5,7 +5,8 @@ policy, appends every transition to D_o (``OnlineTransitions``), then takes ``up
 per new transition, each on a batch that ``draw_batch`` takes from D_p and D_o: uniformly over their union
 (``offline_fraction`` None: CORL's finetune loop, the online data appended to the offline buffer), or a fixed
 share from each (RLPD's symmetric sampling). The learner's ``online_progress`` hears how much of the budget is
-spent before each iteration's updates (TD3+BC's decaying cloning term).
+spent before each iteration's updates (TD3+BC's decaying cloning term). The updates run at ``cfg.precision``;
+collection and validation stay fp32.
 
 The learning curve gets a point before the first iteration (the start), every ``eval_every`` iterations and at
 the end. Given a ``checkpoint`` file, the whole state (learner, D_o as scenario seeds and actions, replayed and
@@ -32,6 +33,7 @@ from otofrl_lib.sim import scenarios
 from otofrl_lib.train.common import (
     Checkpointer,
     TrainClock,
+    autocast,
     compact_episodes,
     expand_episodes,
     record_validation,
@@ -166,8 +168,12 @@ def finetune(
                 learner.online_progress(loop["online"] / cfg.transitions)
                 losses: dict[str, list[float]] = {}
                 for _ in range(learner.updates_per_transition * steps):
-                    batch = draw_batch(rng, offline, online, batch_size, learner.offline_fraction)
-                    for key, value in learner.update(to_tensors(batch, learner.device)).items():
+                    batch = to_tensors(
+                        draw_batch(rng, offline, online, batch_size, learner.offline_fraction), learner.device
+                    )
+                    with autocast(learner.device, cfg.precision):
+                        step = learner.update(batch)
+                    for key, value in step.items():
                         losses.setdefault(key, []).append(value)
                 loop["online"] += steps
                 loop["iteration"] += 1
