@@ -148,3 +148,28 @@ def test_a_benchmark_run_records_its_start_and_end_and_refuses_bad_arguments(tmp
         with pytest.raises(SystemExit):
             runs.main([*argv, "--params", str(repo_root() / "params.yaml"), "--root", str(tmp_path)])
         assert message in capsys.readouterr().err
+
+
+def test_a_longer_run_goes_on_from_the_budgets_run_as_if_trained_straight(tmp_path):
+    from otofrl_lib.benchmark import offline_to_online as runs
+    from otofrl_lib.data.dataset import write
+    from otofrl_lib.paths import minari_root
+
+    params = dataclasses.replace(
+        TINY, dataset=dataset_config(n_episodes=4, batch_size=4), evaluation=eval_config(n_episodes=2, batch_size=2)
+    )
+    for root in (tmp_path / "continued", tmp_path / "straight"):
+        write(dataset.collect(SIM, params.dataset, progress=False), SIM, params.dataset, minari_root(root))
+    short = runs.run("orca", "RLPD", 0, params, tmp_path / "continued", progress=False)
+    longer = runs.run("orca", "RLPD", 0, params, tmp_path / "continued", transitions=300, progress=False)
+    straight = runs.run("orca", "RLPD", 0, params, tmp_path / "straight", transitions=300, progress=False)
+    assert runs.record_path(tmp_path / "continued", "orca", "RLPD", 0, 300).name == "rlpd_seed0_300.json"
+    curve, short_curve = longer["online"]["validation"], short["online"]["validation"]
+    assert curve["transitions"][: len(short_curve["transitions"])] == short_curve["transitions"]
+    assert longer["online"]["transitions"] >= 300 > short["online"]["transitions"]
+    assert longer["end"]["per_episode"]["return"] == straight["end"]["per_episode"]["return"]
+    ends = [
+        torch.load(runs.policy_path(root, "orca", "RLPD", 0, 300), weights_only=True)["end"]
+        for root in (tmp_path / "continued", tmp_path / "straight")
+    ]
+    assert weights_fingerprint(ends[0]) == weights_fingerprint(ends[1])
