@@ -1,11 +1,16 @@
 """The offline-to-online table over seeds: the two-level bootstrap, the paired gain, the cells, the figure."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 from otofrl_lib.benchmark import over_seeds
 from otofrl_lib.benchmark.offline_to_online import record_path
 from otofrl_lib.io import write_json_atomic
+from otofrl_lib.methods import slug
+from otofrl_lib.paths import repo_root
 from otofrl_lib.sim.crowd import COLLISION, SUCCESS, TIMEOUT
 
 
@@ -54,7 +59,22 @@ def test_the_cells_gain_and_table_from_the_records_that_exist(tmp_path):
     )
     text = over_seeds.markdown(table)
     assert "| TD3+BC → TD3 | 25.0 [" in text and "(+40.0 [" in text and "3 seeds" in text and "Not run yet" in text
+    assert table["longer"] is None and "RLPD from `orca` to 200,000 transitions (seed 0): not run yet" in text
     assert over_seeds.figure(table, tmp_path / "o2o.png").stat().st_size > 0
+    dataset, method, seed, budget = over_seeds.LONG
+    write_json_atomic(record_path(tmp_path, *over_seeds.LONG), _record(dataset, method, seed, 0, 15))
+    table = over_seeds.summary(tmp_path, confidence=0.95, resamples=500, seed=0)
+    assert table["longer"]["end"][0] == pytest.approx(0.75) and table["longer"]["online_transitions"] == 100
+    assert "to 100 transitions (seed 0): 75.0 [" in over_seeds.markdown(table)
+    assert over_seeds.figure(table, tmp_path / "o2o.png").stat().st_size > 0
+    assert "orca/RLPD" in table["not_run"]  # the longer run is not one of the seeds
+
+
+def test_the_longer_run_is_the_one_dvc_yaml_stages():
+    dataset, method, seed, budget = over_seeds.LONG
+    stage = yaml.safe_load((repo_root() / "dvc.yaml").read_text())["stages"]["offline_to_online_long"]
+    assert stage["cmd"].split()[3:] == [dataset, slug(method), "--seed", str(seed), "--transitions", str(budget)]
+    assert stage["metrics"][0] == {str(record_path(Path(), *over_seeds.LONG)): {"cache": False}}
 
 
 def test_a_misfiled_record_or_other_scenarios_are_refused(tmp_path):

@@ -7,7 +7,8 @@ checkpoint; RLPD's and SAC's untrained actor) and at the end of the online budge
 test scenarios, with a percentile interval from a two-level bootstrap (``hierarchical_bootstrap``: the seeds
 resampled, then each drawn seed's scenarios; the stratified resampling rliable applies to runs, carried one
 level down to the episodes), and the gain end - start with the interval of the same draws, paired by seed and
-scenario (both are tested on the same scenarios).
+scenario (both are tested on the same scenarios). The best method's longer run (``LONG``, the
+``offline_to_online_long`` stage) is listed apart, with its curve in a panel of its own, once recorded.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from otofrl_lib.train.offline_to_online import METHODS, ONLINE_NAMES
 DATASETS = ("orca", "orca-mixed", "sarl-expert")  # the datasets of dvc.yaml's offline_to_online stages
 SEEDS = (0, 1, 2)
 SCRATCH = ("SAC", "orca")  # SAC from scratch reads no data: its runs are filed under orca
+LONG = ("orca", "RLPD", 0, 200_000)  # dataset, method, seed, online budget of dvc.yaml's offline_to_online_long
 
 
 def hierarchical_bootstrap(
@@ -96,7 +98,21 @@ def summary(root: Path, *, confidence: float, resamples: int, seed: int) -> dict
             cells.setdefault(dataset, {})[method] = cell(records, confidence=confidence, resamples=resamples, seed=seed)
         else:
             missing.append(f"{dataset}/{method}")
-    return {"confidence": confidence, "cells": cells, "not_run": missing}
+    long_path = record_path(root, *LONG)
+    longer = None
+    if long_path.is_file():
+        record = read_json(long_path)
+        success = (np.asarray(record["end"]["per_episode"]["event"]) == SUCCESS).astype(np.float64)[None]  # [1, E]
+        end, _, _ = hierarchical_bootstrap(success, confidence, resamples, np.random.default_rng(seed))
+        longer = {
+            "dataset": LONG[0],
+            "method": LONG[1],
+            "seed": LONG[2],
+            "online_transitions": record["online"]["transitions"],
+            "end": list(vars(end).values()),
+            "curve": record["online"]["validation"],
+        }
+    return {"confidence": confidence, "cells": cells, "not_run": missing, "longer": longer}
 
 
 def _pct(estimate: list[float]) -> str:
@@ -129,6 +145,15 @@ def markdown(table: dict) -> str:
     )
     if table["not_run"]:
         note += f" Not run yet: {', '.join(table['not_run'])}."
+    dataset, method, seed, budget = LONG
+    longer = table.get("longer")
+    if longer is None:
+        note += f" {ONLINE_NAMES[method]} from `{dataset}` to {budget:,} transitions (seed {seed}): not run yet."
+    else:
+        note += (
+            f" {ONLINE_NAMES[method]} from `{dataset}` to {longer['online_transitions']:,} transitions (seed {seed}): "
+            f"{_pct(longer['end'])} at the end (its curve: the figure's last panel)."
+        )
     return "\n".join(lines) + "\n" + note + "\n"
 
 
@@ -136,7 +161,17 @@ def figure(table: dict, path: Path) -> Path:
     """Validation success against online transitions, a panel per dataset, a line per method (the seeds' mean
     on a common grid) with the band between the seeds' lowest and highest."""
     datasets = [d for d in DATASETS if d in table["cells"]] or list(DATASETS[:1])
-    fig, axes = plt.subplots(1, len(datasets), figsize=(5 * len(datasets), 3.6), squeeze=False, sharey=True)
+    longer = table.get("longer")
+    panels = len(datasets) + (longer is not None)
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 3.6), squeeze=False, sharey=True)
+    if longer is not None:
+        ax = axes[0, -1]
+        curve = longer["curve"]
+        ax.plot(curve["transitions"], 100 * np.asarray(curve["success_rate"]), label=f"seed {longer['seed']}")
+        ax.set(
+            title=f"{ONLINE_NAMES[longer['method']]} from `{longer['dataset']}`, longer", xlabel="online transitions"
+        )
+        ax.legend(fontsize=7)
     for ax, dataset in zip(axes[0], datasets):
         for method, c in table["cells"].get(dataset, {}).items():
             top = min(curve["transitions"][-1] for curve in c["curves"])
