@@ -685,7 +685,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--eval-episodes", type=int, help="test scenarios of the evaluation throughput (train: 500)")
     parser.add_argument("--iterations", type=int, help="timed OTOFRL online iterations per implementation (train: 1)")
     parser.add_argument(
-        "--offline-episodes", type=int, help="ORCA episodes of D_p in the online iteration (train: 10⁴)"
+        "--offline-episodes", type=int, help="ORCA episodes of D_p (train: 10⁴, its online iteration; online: 500)"
     )
     parser.add_argument(
         "--repeats", type=int, help="train: timed pairs (reference, fast) per cell (3); online: timed rounds (5)"

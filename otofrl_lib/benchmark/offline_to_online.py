@@ -7,9 +7,10 @@
 ``data/checkpoints/benchmark_online/<dataset>/<method>_seed<S>/`` (each resumed where it stopped), its
 record to ``data/metrics/offline_to_online/<dataset>/<method>_seed<S>.json``: the start and the end
 (``Evaluation.to_json`` with the avoidance gain against the paper's ORCA robot), the selected checkpoint,
-both phases' curves and wall times, and the device. The resume points (13-16 MB each) stay in
-``data/resume/``, outside git but for a run still going when a session ends (docs/benchmark.md); the start's and
-the end's actor weights, what plays the policies again, go to ``data/checkpoints/offline_to_online/<dataset>/<run>.pt``.
+both phases' curves and wall times, the device and the online updates' precision. The resume points (13-16
+MB each) stay in ``data/resume/``, outside git but for a run still going when a session ends (docs/benchmark.md);
+the start's and the end's actor weights, what plays the policies again, go to
+``data/checkpoints/offline_to_online/<dataset>/<run>.pt``.
 SAC reads no offline data; its runs are filed under ``orca``, whose state layout they share.
 
 ``--transitions N`` runs to N online transitions instead, filed as ``<method>_seed<S>_<N>``: a run longer than
@@ -103,6 +104,7 @@ def run(
         "method": method,
         "seed": seed,
         "device": str(begun.method.device),
+        "precision": params.online_rl.precision,
         "start": start,
         "selected": begun.selected,
         "offline": {"seconds": begun.offline_seconds, "validation": begun.offline_curve},

@@ -108,6 +108,8 @@ def run_params(params: Params, seed: int) -> Params:
 
 
 def adapt_iql(learner: iql.IQL, cfg: OnlineRLConfig, method: str) -> OnlineMethod:
+    """IQL as the online loop drives it: exploring by sampling its Gaussian, its actor stepping at a constant rate
+    online or along the offline cosine continued (``cfg.iql_actor_schedule``)."""
     if cfg.iql_actor_schedule == "constant":  # the offline cosine ended at 0: online steps at the offline start's
         for group in learner.actor_opt.param_groups:
             group["lr"] = learner.cfg.actor_learning_rate
@@ -117,6 +119,8 @@ def adapt_iql(learner: iql.IQL, cfg: OnlineRLConfig, method: str) -> OnlineMetho
 
 
 def adapt_td3(learner: td3_bc.TD3BC, cfg: OnlineRLConfig, method: str) -> OnlineMethod:
+    """TD3+BC as the online loop drives it: Gaussian exploration noise, its cloning weight decayed linearly to
+    ``cfg.td3_bc_end`` over the budget (held at 1 for TD3+BC kept)."""
     end = 1.0 if method == "TD3+BC kept" else cfg.td3_bc_end
 
     def decay(fraction: float) -> None:
