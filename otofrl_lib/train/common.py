@@ -75,15 +75,16 @@ def resolve_precision(precision: str, device: torch.device) -> str:
     return "bf16" if native else "fp32"
 
 
-def autocast(device: torch.device, precision: str):
+def autocast(device: torch.device, precision: str, key: str = "offline.precision"):
     """The forward passes of an update under ``precision`` (``resolve_precision``): 'bf16' runs matrix products
     in bfloat16, 'fp32' changes nothing. Weights, gradients and optimiser states stay fp32, and so do the losses:
     a bf16 prediction meets an fp32 target, and type promotion makes the error fp32. On a CPU without bfloat16
-    matrix instructions, 'bf16' is correct but slow, and a warning says so (once per caller)."""
+    matrix instructions, 'bf16' is correct but slow, and a warning naming the parameter ``key`` says so (once
+    per caller)."""
     precision = resolve_precision(precision, device)
     if precision == "bf16" and device.type == "cpu" and not cpu_multiplies_bf16():
         warnings.warn(
-            "precision 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
+            f"{key} = 'bf16' on a CPU without bfloat16 matrix instructions: torch multiplies "
             "bf16 matrices in a scalar loop here, much slower than 'fp32' (python -m otofrl_lib.bench "
             "train). A run resumes across precisions, so 'fp32' can take over an interrupted run.",
             RuntimeWarning,

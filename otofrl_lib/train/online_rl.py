@@ -171,7 +171,7 @@ def finetune(
                     batch = to_tensors(
                         draw_batch(rng, offline, online, batch_size, learner.offline_fraction), learner.device
                     )
-                    with autocast(learner.device, cfg.precision):
+                    with autocast(learner.device, cfg.precision, "online_rl.precision"):
                         step = learner.update(batch)
                     for key, value in step.items():
                         losses.setdefault(key, []).append(value)
