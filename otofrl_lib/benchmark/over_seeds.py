@@ -102,7 +102,7 @@ def summary(root: Path, *, confidence: float, resamples: int, seed: int) -> dict
     longer = None
     if long_path.is_file():
         record = read_json(long_path)
-        success = (np.asarray(record["end"]["per_episode"]["event"]) == SUCCESS).astype(np.float64)[None]  # [1, E]
+        success = _outcomes([record], "end", SUCCESS)  # [1, E]
         end, _, _ = hierarchical_bootstrap(success, confidence, resamples, np.random.default_rng(seed))
         longer = {
             "dataset": LONG[0],
