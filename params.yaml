@@ -244,6 +244,10 @@ cql:
   lagrange: false
   # the Lagrangian's threshold tau on the penalty (CQL: 5 on locomotion rewards)
   target_action_gap: 5.0
+  # Adam step size of the Lagrangian's log alpha (CQL: the critics' 3e-4; d3rlpy: 1e-4)
+  dual_learning_rate: 0.0003
+  # the action of the Bellman target at s': 'sampled' from pi (CQL), or 'mean', pi's squashed mean (d3rlpy)
+  backup_action: sampled
   # first updates whose actor loss is behaviour cloning (CQL's policy_eval_start; here our algorithm's 1000
   # warm-up updates)
   bc_updates: 1000

@@ -30,6 +30,7 @@ STATE_ENCODERS = ("flat", "set")
 REPLAY_BLENDS = ("fixed_share", "union")
 PRIORITY_RULES = ("paper", "return_first")
 ODT_LR_SCHEDULES = ("carried", "restart")
+CQL_BACKUP_ACTIONS = ("sampled", "mean")
 
 
 class ConfigError(ValueError):
@@ -496,6 +497,14 @@ class CQLConfig(TrainerConfig):
     )
     target_action_gap: float = plain(
         "the Lagrangian's threshold tau on the penalty (CQL: 5 on locomotion rewards)", 5.0
+    )
+    dual_learning_rate: float = positive(
+        "Adam step size of the Lagrangian's log alpha (CQL: the critics' 3e-4; d3rlpy: 1e-4)", 3e-4
+    )
+    backup_action: str = one_of(
+        "the action of the Bellman target at s': 'sampled' from pi (CQL), or 'mean', pi's squashed mean (d3rlpy)",
+        "sampled",
+        CQL_BACKUP_ACTIONS,
     )
     bc_updates: int = non_negative(
         "first updates whose actor loss is behaviour cloning (CQL's policy_eval_start; "

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from otofrl_lib.config import cql_config, dataset_config, eval_config, sim_config
+from otofrl_lib.config import ConfigError, cql_config, dataset_config, eval_config, sim_config
 from otofrl_lib.data import dataset
 from otofrl_lib.data.transitions import flat_transitions
 from otofrl_lib.evaluate import evaluate
@@ -82,16 +82,30 @@ def test_lagrangian_weight_follows_the_penalty_against_the_gap():
         torch.manual_seed(0)
         learner = cql.CQL(
             cql_config(
-                lagrange=True, target_action_gap=gap, hidden=16, layers=1, cql_samples=2, critic_learning_rate=0.1
+                lagrange=True, target_action_gap=gap, hidden=16, layers=1, cql_samples=2, dual_learning_rate=0.1
             ),
             6,
             2,
             1.0,
             torch.device("cpu"),
         )
-        before = float(learner.alpha().detach())
+        before = float(learner.log_alpha.detach())
         learner.update(data)
-        assert (float(learner.alpha().detach()) - before) * direction > 0
+        step = float(learner.log_alpha.detach()) - before
+        assert step * direction == pytest.approx(0.1, rel=1e-3)  # Adam's first step: the dual's rate, signed
+
+
+def test_the_backup_action_is_a_draw_of_pi_or_its_squashed_mean():
+    data = {k: torch.as_tensor(v[:32]) for k, v in synthetic().items()} | {"terminated": torch.zeros(32)}
+    for backup, random in (("sampled", True), ("mean", False)):
+        torch.manual_seed(0)
+        learner = cql.CQL(cql_config(hidden=16, layers=1, backup_action=backup), 6, 2, 1.0, torch.device("cpu"))
+        first, second = learner.bellman_target(data), learner.bellman_target(data)
+        assert (not torch.equal(first, second)) == random
+    next_q = learner.target(data["next_states"], learner.actor(data["next_states"]).mode()).min(0).values
+    torch.testing.assert_close(first, 0.99 * next_q)  # zero rewards, no episode ends
+    with pytest.raises(ConfigError, match=r"cql.backup_action = 'max'.*allowed one of \['sampled', 'mean'\]"):
+        cql_config(backup_action="max")
 
 
 def test_targets_move_by_polyak_averaging():

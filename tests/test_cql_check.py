@@ -35,6 +35,9 @@ def test_the_check_compares_with_d3rlpys_stated_defaults():
         1e-4,
     )
     assert not defaults.soft_q_backup and not defaults.max_q_backup  # the squashed mean in the backup
+    assert cql_check.D3RLPY_SETTINGS["backup_action"] == "mean"
+    assert cql_check.D3RLPY_SETTINGS["dual_learning_rate"] == defaults.alpha_learning_rate
+    assert cql_check.D3RLPY_SETTINGS["target_action_gap"] == defaults.alpha_threshold
     for factory in (defaults.actor_encoder_factory, defaults.critic_encoder_factory):  # 2 x 256 on a vector
         widths = [m.out_features for m in factory.create((65,)).modules() if isinstance(m, torch.nn.Linear)]
         assert widths == [256] * cql_check.D3RLPY_SETTINGS["layers"]

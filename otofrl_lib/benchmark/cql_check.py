@@ -7,8 +7,8 @@
   (``d3rlpy_cql``): 2 x 256 networks, batch 256, 10 action samples, the penalty weighted by 5 x a Lagrangian
   dual that starts at 1 (threshold 10), the squashed mean of pi(s') in the backup, no cloning warm-up;
 - **ours at d3rlpy's settings** (``train.cql`` with ``D3RLPY_SETTINGS``): the same sizes and step sizes, no
-  warm-up, our Lagrangian dual from alpha = 5 with gap 10, the nearest our config reaches (``REMAINING`` says
-  what still differs);
+  warm-up, our Lagrangian dual from alpha = 5 with gap 10 stepped at 1e-4, the squashed mean in the backup
+  (``REMAINING`` says what still differs);
 
 and tests both through our evaluator on Table II's test scenarios, beside the tracked row
 (``data/metrics/cql.json``: ours at the authors' settings, ``params.yaml``'s ``cql``). The record,
@@ -35,12 +35,19 @@ from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.train import cql
 
 # Our cql section moved to d3rlpy 2.8.1's CQLConfig defaults where our config has the knob.
-D3RLPY_SETTINGS = {"layers": 2, "bc_updates": 0, "lagrange": True, "target_action_gap": 10.0}
+# d3rlpy's penalty weight, 5 x a dual alpha' from 1, is our alpha from 5: alpha = 5 alpha', the same gradient on
+# log alpha and log alpha', so the same Adam steps at the same rate.
+D3RLPY_SETTINGS = {
+    "layers": 2,
+    "bc_updates": 0,
+    "lagrange": True,
+    "target_action_gap": 10.0,
+    "dual_learning_rate": 1e-4,
+    "backup_action": "mean",
+}
 # What still differs between d3rlpy's defaults and ours at D3RLPY_SETTINGS.
 REMAINING = (
-    "penalty weight: d3rlpy's 5 x alpha with alpha from 1, log alpha stepped at 1e-4; ours alpha from 5, stepped "
-    "at the critic's 3e-4",
-    "backup: d3rlpy's Q'(s', tanh(mu(s'))), the squashed mean; ours Q'(s', a'), a' drawn from pi(s')",
+    "the dual's step: d3rlpy steps alpha before the critic's loss reads it, ours after",
     "entropy temperature: d3rlpy's loss on exp(log T), ours on log T (SAC's), both at 1e-4 towards -|A|",
     "a truncated episode's last step: d3rlpy bootstraps from a zero observation (d3rlpy_bridge.replay_buffer), "
     "ours from the next one",

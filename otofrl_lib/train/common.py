@@ -262,9 +262,12 @@ NOT_IDENTITY = (
 )
 # Config fields added after checkpoints were written, each with the value that reproduces what those
 # files were trained with: a stored identity without the key reads as holding this value.
-IDENTITY_DEFAULTS = {"state_encoder": "flat", "reward_scale": 1.0} | {
-    key: getattr(OnlineConfig(), key) for key in ONLINE_REPAIRS
-}
+IDENTITY_DEFAULTS = {
+    "state_encoder": "flat",
+    "reward_scale": 1.0,
+    "dual_learning_rate": 3e-4,
+    "backup_action": "sampled",
+} | {key: getattr(OnlineConfig(), key) for key in ONLINE_REPAIRS}
 
 
 def resume_identity(cfg, **context) -> dict:

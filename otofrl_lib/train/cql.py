@@ -9,9 +9,10 @@ the log-sum-exp estimated by importance sampling over ``cql_samples`` uniform ra
 actions (density (2 v_max)^-|A|), actions of the current policy at s and at s', each term
 corrected by its log-density (the authors' estimator). It pushes Q down on actions the
 dataset does not contain and up on those it does. ``lagrange`` replaces the fixed alpha by
-a dual variable that keeps the penalty near ``target_action_gap``. The Bellman target is
-c r + gamma (1 - terminated) min_i Q'_i(s', a'), a' ~ pi(s') (the authors' deterministic
-backup, no entropy term; c = ``reward_scale``, 1 but in the benchmark's variant that scales the
+a dual variable (its log stepped at ``dual_learning_rate``) that keeps the penalty near
+``target_action_gap``. The Bellman target is c r + gamma (1 - terminated) min_i Q'_i(s', a'),
+a' ~ pi(s') (the authors' deterministic backup, no entropy term; ``backup_action = 'mean'``
+takes pi's squashed mean at s', d3rlpy's; c = ``reward_scale``, 1 but in the benchmark's variant that scales the
 sparse rewards so that the penalty weight tuned on locomotion fits, as CORL does on antmaze). The first
 ``bc_updates`` actor updates clone the dataset actions (the authors' policy_eval_start), the rest maximise
 min_i Q - temperature * log pi.
@@ -52,7 +53,7 @@ class CQL(TrainerState):
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_learning_rate)
         self.temperature_opt = torch.optim.Adam([self.log_temperature], lr=cfg.actor_learning_rate)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_learning_rate)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.critic_learning_rate)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.dual_learning_rate)
         self.updates = 0
 
     def set_state_statistics(self, mean, std) -> None:
@@ -88,13 +89,22 @@ class CQL(TrainerState):
         soft_max = torch.logsumexp(stacked, dim=-1) * self.cfg.cql_temperature  # [2, B]
         return soft_max.mean(1) - q_data.mean(1)
 
+    @torch.no_grad()
+    def bellman_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:  # -> [B]
+        """c r + gamma (1 - terminated) min_i Q'_i(s', a'), a' drawn from pi(s') or its squashed mean."""
+        cfg = self.cfg
+        next_policy = self.actor(b["next_states"])
+        if cfg.backup_action == "mean":
+            next_actions = next_policy.mode()
+        else:
+            next_actions, _ = next_policy.rsample_with_log_prob()
+        next_q = self.target(b["next_states"], next_actions).min(0).values  # [B]
+        return cfg.reward_scale * b["rewards"] + cfg.gamma * (1.0 - b["terminated"]) * next_q
+
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """One critic step (Bellman + penalty), one actor step, one temperature step, soft targets."""
         cfg = self.cfg
-        with torch.no_grad():
-            next_actions, _ = self.actor(b["next_states"]).rsample_with_log_prob()
-            next_q = self.target(b["next_states"], next_actions).min(0).values  # [B]
-            target = cfg.reward_scale * b["rewards"] + cfg.gamma * (1.0 - b["terminated"]) * next_q  # [B]
+        target = self.bellman_target(b)  # [B]
         q_data = self.critic(b["states"], b["actions"])  # [2, B]
         bellman = (q_data - target).pow(2).mean(1).sum()
         penalty = self.penalty(b, q_data)  # [2]
