@@ -57,7 +57,9 @@ def test_the_cells_gain_and_table_from_the_records_that_exist(tmp_path):
     assert (
         "orca/IQL" in table["not_run"] and "orca-mixed/RLPD" in table["not_run"] and "orca/SAC" not in table["not_run"]
     )
+    assert table["gains"] == {"orca": ["TD3+BC"]}  # SAC's 0 -> 5 % is no gain of 20 points
     text = over_seeds.markdown(table)
+    assert "A gain of at least 20 points, end and start intervals apart: `orca`: TD3+BC → TD3 (3 seeds)." in text
     assert "| TD3+BC → TD3 | 25.0 [" in text and "(+40.0 [" in text and "3 seeds" in text and "Not run yet" in text
     assert table["longer"] is None and "RLPD from `orca` to 200,000 transitions (seed 0): not run yet" in text
     assert over_seeds.figure(table, tmp_path / "o2o.png").stat().st_size > 0
@@ -68,6 +70,17 @@ def test_the_cells_gain_and_table_from_the_records_that_exist(tmp_path):
     assert "to 100 transitions (seed 0): 75.0 [" in over_seeds.markdown(table)
     assert over_seeds.figure(table, tmp_path / "o2o.png").stat().st_size > 0
     assert "orca/RLPD" in table["not_run"]  # the longer run is not one of the seeds
+
+
+def test_a_gain_counts_only_at_20_points_with_the_intervals_apart(tmp_path):
+    for seed, (start, end) in enumerate([(2, 16), (16, 2), (2, 16)]):  # +23 points on average, one seed falling
+        write_json_atomic(record_path(tmp_path, "orca", "IQL", seed), _record("orca", "IQL", seed, start, end))
+    write_json_atomic(record_path(tmp_path, "orca-mixed", "RLPD", 0), _record("orca-mixed", "RLPD", 0, 0, 3))
+    table = over_seeds.summary(tmp_path, confidence=0.95, resamples=500, seed=0)
+    iql = table["cells"]["orca"]["IQL"]
+    assert iql["gain"][0] == pytest.approx(14 / 60) and iql["end"][1] <= iql["start"][2]  # the intervals overlap
+    assert table["gains"] == {"orca": [], "orca-mixed": []}
+    assert "apart: `orca`: none of the 1 run; `orca-mixed`: none of the 1 run." in over_seeds.markdown(table)
 
 
 def test_the_longer_run_is_the_one_dvc_yaml_stages():

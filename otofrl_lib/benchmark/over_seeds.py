@@ -7,7 +7,8 @@ checkpoint; RLPD's and SAC's untrained actor) and at the end of the online budge
 test scenarios, with a percentile interval from a two-level bootstrap (``hierarchical_bootstrap``: the seeds
 resampled, then each drawn seed's scenarios; the stratified resampling rliable applies to runs, carried one
 level down to the episodes), and the gain end - start with the interval of the same draws, paired by seed and
-scenario (both are tested on the same scenarios). The best method's longer run (``LONG``, the
+scenario (both are tested on the same scenarios); per dataset, the methods that gain at least ``GAIN_POINTS``
+with the end's interval above the start's. The best method's longer run (``LONG``, the
 ``offline_to_online_long`` stage) is listed apart, with its curve in a panel of its own, once recorded.
 """
 
@@ -29,6 +30,7 @@ DATASETS = ("orca", "orca-mixed", "sarl-expert")  # the datasets of dvc.yaml's o
 SEEDS = (0, 1, 2)
 SCRATCH = ("SAC", "orca")  # SAC from scratch reads no data: its runs are filed under orca
 LONG = ("orca", "RLPD", 0, 200_000)  # dataset, method, seed, online budget of dvc.yaml's offline_to_online_long
+GAIN_POINTS = 0.20  # the question of the runs: does any method gain this much test success over its start?
 
 
 def hierarchical_bootstrap(
@@ -112,7 +114,18 @@ def summary(root: Path, *, confidence: float, resamples: int, seed: int) -> dict
             "end": list(vars(end).values()),
             "curve": record["online"]["validation"],
         }
-    return {"confidence": confidence, "cells": cells, "not_run": missing, "longer": longer}
+    return {"confidence": confidence, "cells": cells, "not_run": missing, "longer": longer, "gains": gains(cells)}
+
+
+def gains(cells: dict) -> dict[str, list[str]]:
+    """Per dataset run, the methods whose mean gain is at least ``GAIN_POINTS`` and whose end's interval lies
+    above their start's (the two apart, not only the gain's interval above zero)."""
+    return {
+        dataset: [
+            method for method, c in methods.items() if c["gain"][0] >= GAIN_POINTS and c["end"][1] > c["start"][2]
+        ]
+        for dataset, methods in cells.items()
+    }
 
 
 def _pct(estimate: list[float]) -> str:
@@ -143,6 +156,16 @@ def markdown(table: dict) -> str:
         "budget; both on the 500 test scenarios. Mean over training seeds and scenarios; intervals: bootstrap over "
         "seeds, then scenarios; gain paired by seed and scenario."
     )
+    verdicts = []
+    for dataset in DATASETS:
+        run = table["cells"].get(dataset, {})
+        if run:
+            named = [f"{ONLINE_NAMES[m]} ({len(run[m]['seeds'])} seeds)" for m in table["gains"][dataset]]
+            verdicts.append(f"`{dataset}`: {', '.join(named) if named else f'none of the {len(run)} run'}")
+    if verdicts:
+        note += (
+            f" A gain of at least {100 * GAIN_POINTS:g} points, end and start intervals apart: {'; '.join(verdicts)}."
+        )
     if table["not_run"]:
         note += f" Not run yet: {', '.join(table['not_run'])}."
     dataset, method, seed, budget = LONG
