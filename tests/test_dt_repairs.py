@@ -376,6 +376,9 @@ def test_the_driver_starts_from_the_selected_pretraining_and_records_start_and_e
         assert record["selected"]["update"] == selected["update"]
     else:
         assert record["selected"]["rule"].startswith("last")
+        assert dt_repairs.odt_pretraining_path(tmp_path, "orca-mixed", 1).is_file()
+        other = dt_repairs.run("odt", "orca-mixed", 1, TINY, tmp_path, progress=False)
+        assert other["online"]["pretrain_seconds"] == record["online"]["pretrain_seconds"]  # shared, not run again
     written = json.loads(dt_repairs.record_path(tmp_path, "orca-mixed", variant, 1).read_text())
     assert (
         written["variant"] == variant

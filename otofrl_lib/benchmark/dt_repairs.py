@@ -6,8 +6,9 @@ dataset's validation-selected flat DT and RTGP (the screening's ``data/checkpoin
 or the best combination, overridden), and tests the start and the end. Screening (the default):
 ``SCREEN_TRANSITIONS`` online transitions, tested on ``SCREEN_SCENARIOS`` validation scenarios; ``--final``:
 ``online.transitions``, tested on Table II's test scenarios (``evaluation``). ODT's variants pre-train ODT on
-the dataset at the screening's budget first (its pre-training records no validation curve: its start is its
-last state, and the record says so). The learning curve is the ``online`` section's (``eval_every``,
+the dataset at the screening's budget first, once per dataset and seed (``odt_pretraining_path``: the variants
+differ only online, so they share it; its pre-training records no validation curve: its start is its last
+state, and the record says so). The learning curve is the ``online`` section's (``eval_every``,
 ``eval_episodes`` validation scenarios).
 
 Resume points go to ``data/resume/dt_repairs/<dataset>/<run>/`` (each run resumed where it stopped), the start's
@@ -91,6 +92,11 @@ def record_path(root: Path, dataset: str, variant: str, seed: int, final: bool =
     return _paths(root, dataset, run_name(variant, seed, final))[2]
 
 
+def odt_pretraining_path(root: Path, dataset: str, seed: int) -> Path:
+    """ODT's pre-training resume point, shared by ODT's variants of one dataset and seed."""
+    return root / "data" / "resume" / "dt_repairs" / dataset / f"odt_pretraining_seed{seed}.pt"
+
+
 def run(
     variant: str, dataset: str, seed: int, params: Params, root: Path, *, final: bool = False, progress: bool = True
 ) -> dict:
@@ -122,7 +128,7 @@ def run(
             off,
             cfg,
             eval_target=target,
-            checkpoint=folder / "pretraining.resume.pt",
+            checkpoint=odt_pretraining_path(root, dataset, seed),
             progress=progress,
         )
         selection = {"rule": "last: ODT's pre-training records no validation curve"}
