@@ -80,7 +80,7 @@ def test_a_gain_counts_only_at_20_points_with_the_intervals_apart(tmp_path):
     iql = table["cells"]["orca"]["IQL"]
     assert iql["gain"][0] == pytest.approx(14 / 60) and iql["end"][1] <= iql["start"][2]  # the intervals overlap
     assert table["gains"] == {"orca": [], "orca-mixed": []}
-    assert "apart: `orca`: none of the 1 run; `orca-mixed`: none of the 1 run." in over_seeds.markdown(table)
+    assert "apart: `orca`: none (1 method run); `orca-mixed`: none (1 method run)." in over_seeds.markdown(table)
 
 
 def test_the_longer_run_is_the_one_dvc_yaml_stages():

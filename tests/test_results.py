@@ -497,18 +497,32 @@ def test_the_readme_status_quotes_the_tracked_records():
 
 def test_the_readme_status_quotes_the_offline_to_online_runs():
     """The status's sentence on the Markov offline-to-online runs, read back from the results stage's summary."""
-    cells = json.loads((ROOT / "data" / "metrics" / "offline_to_online.json").read_text())["cells"]["orca"]
-    td3, iql, rlpd = cells["TD3+BC"], cells["IQL"], cells["RLPD"]
+    table = json.loads((ROOT / "data" / "metrics" / "offline_to_online.json").read_text())
+    cells = table["cells"]["orca"]
+    td3, kept, iql, rlpd = cells["TD3+BC"], cells["TD3+BC kept"], cells["IQL"], cells["RLPD"]
     status = " ".join(_status((ROOT / "README.md").read_text()).split())
     seeds = {1: "1 seed so far"}.get(len(rlpd["seeds"]), f"{len(rlpd['seeds'])} seeds")
+    gainer = table["cells"]["sarl-expert"]["IQL"]
     quoted = [
         f"RLPD, SAC with the dataset in half of every batch, goes from {100 * rlpd['start'][0]:.1f} % to "
         f"{100 * rlpd['end'][0]:.1f} % of the test scenarios in 5·10⁴ online transitions ({seeds})",
         f"TD3+BC's validation-selected starts succeed in {100 * td3['start'][0]:.1f} % over {len(td3['seeds'])} seeds",
         f"takes them to {100 * td3['end'][0]:.1f} %",
+        f"TD3+BC with its cloning kept to {100 * kept['end'][0]:.1f} %",
         f"IQL's go from {100 * iql['start'][0]:.1f} % to {100 * iql['end'][0]:.1f} % over {len(iql['seeds'])} seeds",
+        f"Only IQL from `sarl-expert` gains, by {100 * gainer['gain'][0]:.1f} points ({100 * gainer['start'][0]:.1f} % "
+        f"to {100 * gainer['end'][0]:.1f} %, {len(gainer['seeds'])} seeds); no offline-trained start gains 20.",
     ]
     for text in quoted:
         assert text in status, f"the README's status should say {text!r}, as the tracked records give"
+    offline_trained = {"IQL", "TD3+BC", "TD3+BC kept"}
+    for dataset, methods in table["cells"].items():
+        assert not offline_trained & set(table["gains"][dataset]), f"an offline-trained start gains 20 on {dataset}"
+        for method in offline_trained & set(methods):
+            gain = methods[method]["gain"]
+            if (dataset, method) == ("sarl-expert", "IQL"):
+                assert gain[1] > 0, "'Only IQL from `sarl-expert` gains': its gain's interval above 0"
+            else:
+                assert gain[0] <= 0, f"'Only IQL from `sarl-expert` gains', but {method} from {dataset} gains too"
     behaviour = json.loads((ROOT / "data" / "metrics" / "benchmark.json").read_text())["datasets"]["orca"]["behaviour"]
     assert rlpd["end"][0] > behaviour["success_rate"], "'above the dataset's own ORCA robot'"
