@@ -516,10 +516,10 @@ def test_the_readme_status_quotes_the_offline_to_online_runs():
     for text in quoted:
         assert text in status, f"the README's status should say {text!r}, as the tracked records give"
     offline_trained = {"IQL", "TD3+BC", "TD3+BC kept"}
-    for dataset, methods in table["cells"].items():
+    for dataset, runs in table["cells"].items():
         assert not offline_trained & set(table["gains"][dataset]), f"an offline-trained start gains 20 on {dataset}"
-        for method in offline_trained & set(methods):
-            gain = methods[method]["gain"]
+        for method in offline_trained & set(runs):
+            gain = runs[method]["gain"]
             if (dataset, method) == ("sarl-expert", "IQL"):
                 assert gain[1] > 0, "'Only IQL from `sarl-expert` gains': its gain's interval above 0"
             else:
