@@ -133,8 +133,8 @@ def _pct(estimate: list[float]) -> str:
     return f"{value:.1f} [{low:.1f}, {high:.1f}]"
 
 
-def _seeds(count: int) -> str:
-    return f"{count} seed{'s' * (count > 1)}"
+def _count(count: int, noun: str) -> str:
+    return f"{count} {noun}{'s' * (count > 1)}"
 
 
 def markdown(table: dict) -> str:
@@ -152,7 +152,7 @@ def markdown(table: dict) -> str:
                 "–"
                 if c is None
                 else f"{_pct(c['start'])} → {_pct(c['end'])} ({100 * c['gain'][0]:+.1f} [{100 * c['gain'][1]:+.1f}, "
-                f"{100 * c['gain'][2]:+.1f}]), {_seeds(len(c['seeds']))}"
+                f"{100 * c['gain'][2]:+.1f}]), {_count(len(c['seeds']), 'seed')}"
             )
         lines.append(f"| {ONLINE_NAMES[method]} | " + " | ".join(shown) + " |")
     note = (
@@ -164,9 +164,9 @@ def markdown(table: dict) -> str:
     for dataset in DATASETS:
         run = table["cells"].get(dataset, {})
         if run:
-            named = [f"{ONLINE_NAMES[m]} ({_seeds(len(run[m]['seeds']))})" for m in table["gains"][dataset]]
-            methods = f"{len(run)} method{'s' * (len(run) > 1)}"
-            verdicts.append(f"`{dataset}`: {', '.join(named) if named else f'none ({methods} run)'}")
+            named = [f"{ONLINE_NAMES[m]} ({_count(len(run[m]['seeds']), 'seed')})" for m in table["gains"][dataset]]
+            none = f"none ({_count(len(run), 'method')} run)"
+            verdicts.append(f"`{dataset}`: {', '.join(named) if named else none}")
     if verdicts:
         note += (
             f" A gain of at least {100 * GAIN_POINTS:g} points, end and start intervals apart: {'; '.join(verdicts)}."
