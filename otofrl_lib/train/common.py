@@ -11,8 +11,9 @@ A trainer keeps only its algorithm; this module gives each of them
   file of another identity is refused, naming every key that differs;
 - ``validation_curve`` and ``record_validation``: the learning curve, one set of keys for every method;
 - ``TrainClock``: the wall seconds of a training loop, summed over every resumed part;
-- ``train_on_transitions``: the loop of the Markov offline methods (CQL, IQL, BC), uniform
-  mini-batches of a dataset's transitions, validated, checkpointed and resumed;
+- ``train_on_transitions``: the loop of the Markov offline methods (CQL, IQL, TD3+BC, BC), uniform
+  mini-batches of a dataset's transitions, validated, checkpointed and resumed; ``train_offline_rl``: that
+  loop for an offline RL learner (CQL, IQL, TD3+BC) built on the dataset's widths and statistics;
 - ``compact_episodes`` and ``expand_episodes``: a replay memory's episodes kept in a checkpoint as
   what rebuilds them (scenario seed and actions), so resume files are small enough for git.
 """
@@ -37,8 +38,10 @@ import torch_optimizer
 from tqdm.auto import tqdm
 
 from otofrl_lib.config import ONLINE_REPAIRS, EvalConfig, OnlineConfig, SimConfig
+from otofrl_lib.data.transitions import TRANSITION_KEYS
 from otofrl_lib.evaluate import evaluate
 from otofrl_lib.io import atomic_path
+from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.rollout import replay_actions
 
@@ -192,6 +195,14 @@ class TrainerState:
                 getattr(self, name).copy_(state[name])
         for name in self._VALUES:
             setattr(self, name, state[name])
+
+    def set_state_statistics(self, mean, std) -> None:
+        """Standardise the states by ``mean`` and ``std`` ([S] each) in every network of ``_MODULES`` that
+        reads them through a ``standardize`` layer (``models.standardize``): actors, critics, targets."""
+        for name in self._MODULES:
+            layer = getattr(getattr(self, name), "standardize", None)
+            if layer is not None:
+                layer.set_statistics(mean, std)
 
 
 def non_finite_entries(state, prefix: str = "") -> list[str]:
@@ -479,7 +490,8 @@ def train_on_transitions(
     progress: bool = True,
 ) -> TrainingRun:
     """``cfg.updates`` updates of the learner ``build(device)`` makes, on mini-batches of ``cfg.batch_size``
-    drawn uniformly from ``data``'s ``keys`` (``data.transitions.flat_transitions``): the loop of CQL, IQL and BC.
+    drawn uniformly from ``data``'s ``keys`` (``data.transitions.flat_transitions``): the loop of CQL, IQL, TD3+BC
+    and BC.
 
     The learner has ``updates``, ``update(batch) -> dict of floats`` (appended to the history),
     ``policy()``, ``state_dict()`` and ``load_state_dict()``. Initialisation and every draw happen
@@ -543,3 +555,41 @@ def train_on_transitions(
                     config=dataclasses.asdict(cfg),
                 )
     return TrainingRun(learner, history, clock.seconds, n_data, selected)
+
+
+def transitions_identity(cfg, data: dict[str, np.ndarray], **context) -> dict:
+    """The config a resumed run on the transitions ``data`` must share, with the data's size and widths."""
+    return resume_identity(
+        cfg,
+        transitions=len(data["states"]),
+        state_dim=data["states"].shape[1],
+        act_dim=data["actions"].shape[1],
+        **context,
+    )
+
+
+def train_offline_rl(
+    learner_class: type,
+    data: dict[str, np.ndarray],
+    sim: SimConfig,
+    cfg,
+    *,
+    section: str,
+    kind: str,
+    identity: Callable[..., dict] = transitions_identity,
+    **loop,
+) -> TrainingRun:
+    """``cfg.updates`` updates of ``learner_class(cfg, state_dim, act_dim, v_max, device)`` (CQL, IQL, TD3+BC) on
+    the transitions ``data``, its states standardised by the data's statistics where ``cfg.standardize_states``,
+    in ``train_on_transitions``'s loop; ``identity(cfg, data)`` is what a resumed run must share, ``loop`` that
+    loop's ``checkpoint``, ``validation``, ``stop_after`` and ``progress``."""
+
+    def build(device: torch.device):
+        learner = learner_class(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
+        if cfg.standardize_states:
+            learner.set_state_statistics(*feature_statistics(data["states"]))
+        return learner
+
+    return train_on_transitions(
+        build, data, TRANSITION_KEYS, sim, cfg, section=section, kind=kind, identity=lambda: identity(cfg, data), **loop
+    )

@@ -25,18 +25,15 @@ from __future__ import annotations
 
 import copy
 import math
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from otofrl_lib.config import CQLConfig, EvalConfig, SimConfig
-from otofrl_lib.data.transitions import TRANSITION_KEYS
+from otofrl_lib.config import CQLConfig, SimConfig
 from otofrl_lib.models.actors import TanhGaussianActor
 from otofrl_lib.models.critics import TwinQ
-from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.actor import ActorPolicy
-from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, resume_identity, train_on_transitions
+from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, train_offline_rl
 
 
 class CQL(TrainerState):
@@ -55,11 +52,6 @@ class CQL(TrainerState):
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_learning_rate)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.dual_learning_rate)
         self.updates = 0
-
-    def set_state_statistics(self, mean, std) -> None:
-        """Standardise the states every network reads by ``mean`` and ``std`` ([S] each)."""
-        for network in (self.actor, self.critic, self.target):
-            network.standardize.set_statistics(mean, std)
 
     def alpha(self) -> torch.Tensor:
         """The penalty weight: fixed ``cql_alpha``, or the Lagrangian's dual variable."""
@@ -148,43 +140,8 @@ class CQL(TrainerState):
     _TENSORS = ("log_temperature", "log_alpha")
 
 
-def run_identity(cfg: CQLConfig, data: dict[str, np.ndarray]) -> dict:
-    """The config a resumed run must share, with the data's size and widths."""
-    return resume_identity(
-        cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1], act_dim=data["actions"].shape[1]
-    )
-
-
-def train_cql(
-    data: dict[str, np.ndarray],
-    sim: SimConfig,
-    cfg: CQLConfig,
-    *,
-    checkpoint: str | Path | None = None,
-    validation: EvalConfig | None = None,
-    stop_after: int | None = None,
-    progress: bool = True,
-) -> TrainingRun:
-    """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data`` (``transitions``), in
-    ``common.train_on_transitions``'s loop (checkpoint, resume, validation curve, clock)."""
-
-    def build(device: torch.device) -> CQL:
-        learner = CQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
-        if cfg.standardize_states:
-            learner.set_state_statistics(*feature_statistics(data["states"]))
-        return learner
-
-    return train_on_transitions(
-        build,
-        data,
-        TRANSITION_KEYS,
-        sim,
-        cfg,
-        section="cql",
-        kind="CQL",
-        identity=lambda: run_identity(cfg, data),
-        checkpoint=checkpoint,
-        validation=validation,
-        stop_after=stop_after,
-        progress=progress,
-    )
+def train_cql(data: dict[str, np.ndarray], sim: SimConfig, cfg: CQLConfig, **loop) -> TrainingRun:
+    """``cfg.updates`` CQL updates on mini-batches drawn uniformly from ``data``
+    (``data.transitions.flat_transitions``); ``loop``: ``common.train_on_transitions``'s ``checkpoint``,
+    ``validation``, ``stop_after``, ``progress``."""
+    return train_offline_rl(CQL, data, sim, cfg, section="cql", kind="CQL", **loop)

@@ -30,18 +30,15 @@ optimisers, the step-size schedule, random states, history) and resumes from the
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from otofrl_lib.config import EvalConfig, IQLConfig, SimConfig
-from otofrl_lib.data.transitions import TRANSITION_KEYS
+from otofrl_lib.config import IQLConfig, SimConfig
 from otofrl_lib.models.critics import TwinQ
 from otofrl_lib.models.iql import GaussianActor, ValueNet
-from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.actor import ActorPolicy
-from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, resume_identity, train_on_transitions
+from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, train_offline_rl, transitions_identity
 from otofrl_lib.train.losses import expectile_loss
 
 
@@ -73,11 +70,6 @@ class IQL(TrainerState):
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_learning_rate)
         self.actor_schedule = torch.optim.lr_scheduler.CosineAnnealingLR(self.actor_opt, T_max=cfg.updates)
         self.updates = 0
-
-    def set_state_statistics(self, mean, std) -> None:
-        """Standardise the states every network reads by ``mean`` and ``std`` ([S] each)."""
-        for network in (self.actor, self.critic, self.target, self.value):
-            network.standardize.set_statistics(mean, std)
 
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """One value step (eq. 5), one critic step (eq. 6) with soft targets, one actor step (eq. 7)."""
@@ -125,46 +117,11 @@ class IQL(TrainerState):
 def run_identity(cfg: IQLConfig, data: dict[str, np.ndarray]) -> dict:
     """The config a resumed run must share, with the data's size and widths. Unlike CQL's, it holds
     ``updates``: the actor's cosine schedule spans them, so a run of another length takes other steps."""
-    return resume_identity(
-        cfg,
-        transitions=len(data["states"]),
-        state_dim=data["states"].shape[1],
-        act_dim=data["actions"].shape[1],
-        updates=cfg.updates,
-    )
+    return transitions_identity(cfg, data, updates=cfg.updates)
 
 
-def train_iql(
-    data: dict[str, np.ndarray],
-    sim: SimConfig,
-    cfg: IQLConfig,
-    *,
-    checkpoint: str | Path | None = None,
-    validation: EvalConfig | None = None,
-    stop_after: int | None = None,
-    progress: bool = True,
-) -> TrainingRun:
+def train_iql(data: dict[str, np.ndarray], sim: SimConfig, cfg: IQLConfig, **loop) -> TrainingRun:
     """``cfg.updates`` IQL updates on mini-batches drawn uniformly from ``data``
-    (``data.transitions.flat_transitions``), in ``common.train_on_transitions``'s loop (checkpoint, resume,
-    validation curve, clock)."""
-
-    def build(device: torch.device) -> IQL:
-        learner = IQL(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
-        if cfg.standardize_states:
-            learner.set_state_statistics(*feature_statistics(data["states"]))
-        return learner
-
-    return train_on_transitions(
-        build,
-        data,
-        TRANSITION_KEYS,
-        sim,
-        cfg,
-        section="iql",
-        kind="IQL",
-        identity=lambda: run_identity(cfg, data),
-        checkpoint=checkpoint,
-        validation=validation,
-        stop_after=stop_after,
-        progress=progress,
-    )
+    (``data.transitions.flat_transitions``); ``loop``: ``common.train_on_transitions``'s ``checkpoint``,
+    ``validation``, ``stop_after``, ``progress``."""
+    return train_offline_rl(IQL, data, sim, cfg, section="iql", kind="IQL", identity=run_identity, **loop)

@@ -44,11 +44,6 @@ class RLPD(TrainerState):
         self.updates = 0
         self.updates_per_transition = cfg.updates_per_transition
 
-    def set_state_statistics(self, mean, std) -> None:
-        """Standardise the states every network reads by ``mean`` and ``std`` ([S] each)."""
-        for network in (self.actor, self.critic, self.target):
-            network.standardize.set_statistics(mean, std)
-
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """One critic step on the ensemble; every ``updates_per_transition``-th, an actor and a temperature step."""
         cfg, update = self.cfg, self.updates + 1

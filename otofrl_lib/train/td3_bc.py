@@ -19,19 +19,16 @@ v_max) to each action (TD3's exploration).
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from otofrl_lib.config import EvalConfig, SimConfig, TD3BCConfig
-from otofrl_lib.data.transitions import TRANSITION_KEYS
+from otofrl_lib.config import SimConfig, TD3BCConfig
 from otofrl_lib.models.actors import DeterministicActor
 from otofrl_lib.models.critics import QEnsemble
-from otofrl_lib.models.standardize import feature_statistics
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.train import td3
-from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, resume_identity, train_on_transitions
+from otofrl_lib.train.common import TrainerState, TrainingRun, optimizer_step, train_offline_rl
 
 
 class DeterministicPolicy(Policy):
@@ -62,11 +59,6 @@ class TD3BC(TrainerState):
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_learning_rate)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_learning_rate)
         self.updates, self.bc_weight = 0, 1.0
-
-    def set_state_statistics(self, mean, std) -> None:
-        """Standardise the states every network reads by ``mean`` and ``std`` ([S] each)."""
-        for network in (self.actor, self.critic, self.actor_target, self.critic_target):
-            network.standardize.set_statistics(mean, std)
 
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """One critic step; every ``policy_delay``-th, one actor step and the targets' Polyak step."""
@@ -99,44 +91,8 @@ class TD3BC(TrainerState):
     _VALUES = ("updates", "bc_weight")
 
 
-def run_identity(cfg: TD3BCConfig, data: dict[str, np.ndarray]) -> dict:
-    """The config a resumed run must share, with the data's size and widths."""
-    return resume_identity(
-        cfg, transitions=len(data["states"]), state_dim=data["states"].shape[1], act_dim=data["actions"].shape[1]
-    )
-
-
-def train_td3_bc(
-    data: dict[str, np.ndarray],
-    sim: SimConfig,
-    cfg: TD3BCConfig,
-    *,
-    checkpoint: str | Path | None = None,
-    validation: EvalConfig | None = None,
-    stop_after: int | None = None,
-    progress: bool = True,
-) -> TrainingRun:
+def train_td3_bc(data: dict[str, np.ndarray], sim: SimConfig, cfg: TD3BCConfig, **loop) -> TrainingRun:
     """``cfg.updates`` TD3+BC updates on mini-batches drawn uniformly from ``data``
-    (``data.transitions.flat_transitions``), in ``common.train_on_transitions``'s loop (checkpoint, resume,
-    validation curve, clock)."""
-
-    def build(device: torch.device) -> TD3BC:
-        learner = TD3BC(cfg, data["states"].shape[1], data["actions"].shape[1], sim.v_max, device)
-        if cfg.standardize_states:
-            learner.set_state_statistics(*feature_statistics(data["states"]))
-        return learner
-
-    return train_on_transitions(
-        build,
-        data,
-        TRANSITION_KEYS,
-        sim,
-        cfg,
-        section="td3_bc",
-        kind="TD3+BC",
-        identity=lambda: run_identity(cfg, data),
-        checkpoint=checkpoint,
-        validation=validation,
-        stop_after=stop_after,
-        progress=progress,
-    )
+    (``data.transitions.flat_transitions``); ``loop``: ``common.train_on_transitions``'s ``checkpoint``,
+    ``validation``, ``stop_after``, ``progress``."""
+    return train_offline_rl(TD3BC, data, sim, cfg, section="td3_bc", kind="TD3+BC", **loop)
