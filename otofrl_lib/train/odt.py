@@ -50,7 +50,8 @@ from otofrl_lib.train.common import (
     to_tensors,
     warmup_schedule,
 )
-from otofrl_lib.train.online import Learner, OnlineRun, finetune, sequence_td3
+from otofrl_lib.train.online import Learner, finetune, sequence_td3
+from otofrl_lib.train.online_loop import OnlineRun
 
 # The online settings ODT's pre-training reads: the temperature's start and step size, the exploration seed.
 ODT_PRETRAINING_KEYS = ("odt_init_temperature", "odt_temperature_learning_rate", "seed")

@@ -32,6 +32,7 @@ from otofrl_lib.policies.actor import SampledActionPolicy
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.train import iql, online_rl, rlpd, td3_bc
 from otofrl_lib.train.common import resolve_device, resume_identity, seeded, weights_fingerprint
+from otofrl_lib.train.online_loop import OnlineRun
 
 METHODS = ("IQL", "TD3+BC", "TD3+BC kept", "RLPD", "SAC")
 # How each method's rows are named (its start's test result too, in the run's record).
@@ -179,7 +180,7 @@ def finetune(
     validation: EvalConfig | None = None,
     stop_after: int | None = None,
     progress: bool = True,
-) -> online_rl.OnlineRLRun:
+) -> OnlineRun:
     """The online phase of ``begun`` (``start``'s), checkpointed in ``run_dir/online.pt``; SAC gets no offline
     data. Resuming needs the same configs and the same starting weights."""
     offline = None if method == "SAC" else data

@@ -1,10 +1,8 @@
-"""Online fine-tuning: Algorithm 1's online loop for OTOFRL, and the loop ODT shares with it.
+"""Online fine-tuning of the sequence models: Algorithm 1's online phase for OTOFRL, and ODT's beside it.
 
-Each iteration plays ``episodes_per_iteration`` new training scenarios with the learner's
-exploration policy (batched; the paper plays one episode at a time), adds the episodes to
-the online buffer D_o, and lets the learner update from the replay. The budget is counted
-in environment transitions, so eta = r / U (eq. 17) is computed from what was consumed.
-Validation rollouts every ``eval_every`` iterations give the learning curves.
+``finetune`` runs a ``Learner`` in the online loop (``online_loop``: episodes collected in batches, the budget
+counted in transitions, the learning curve, checkpoint and resume), D_o the online buffer of its hybrid
+replay D_h.
 
 OTOFRL's learner (``OtofrlLearner``):
 - acts with the DT, the RTGP's R̂_t as return token at every step (``use_rtgp``; False is the
@@ -32,14 +30,11 @@ switch whose default is the phase above:
 from __future__ import annotations
 
 import copy
-import dataclasses
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, OfflineConfig, OnlineConfig, SimConfig
 from otofrl_lib.data.windows import TrajectoryWindows
@@ -48,25 +43,19 @@ from otofrl_lib.models.rtgp import RTGP
 from otofrl_lib.policies.base import Policy
 from otofrl_lib.policies.sequence import DecisionTransformerPolicy
 from otofrl_lib.replay import EpisodeSource, HybridReplay, OnlineBuffer, PriorityWeights
-from otofrl_lib.rollout import rollout
-from otofrl_lib.sim import scenarios
 from otofrl_lib.train.common import (
-    Checkpointer,
-    TrainClock,
     autocast,
     compact_episodes,
     expand_episodes,
     make_optimizer,
-    record_validation,
     resume_identity,
     seeded,
     to_tensors,
-    validation_curve,
     weights_fingerprint,
-    with_validation_curve,
 )
 from otofrl_lib.train.losses import expectile_loss
 from otofrl_lib.train.offline import apply_update, dt_loss
+from otofrl_lib.train.online_loop import OnlineRun, run_online
 from otofrl_lib.train.td3 import SequenceTD3
 
 
@@ -249,16 +238,6 @@ class OtofrlLearner(Learner):
             self.td3.load_state_dict(state["td3"])
 
 
-@dataclass
-class OnlineRun:
-    """A fine-tuning run: its learner, the transitions it consumed and its learning curves."""
-
-    learner: Learner
-    online_transitions: int
-    seconds: float  # wall time of the iterations (rollouts, updates, validation), over every resumed part
-    history: dict[str, list] = field(default_factory=dict)
-
-
 def _compact_replay(state: dict) -> dict:
     """``HybridReplay.state_dict()`` with D_o kept as seeds and actions (``compact_episodes``), so a run's
     checkpoint is small enough to keep in git (~1 MB instead of ~30 MB for a full D_o)."""
@@ -276,6 +255,35 @@ def _expand_replay(state: dict, sim: SimConfig, path: Path) -> dict:
     return {**rest, "online_episodes": expand_episodes(compact, sim, path)}
 
 
+class _ReplayPhase:
+    """A ``Learner`` and its hybrid replay as the online loop's phase (``online_loop.OnlinePhase``)."""
+
+    def __init__(self, learner: Learner, replay: HybridReplay):
+        self.learner, self.replay = learner, replay
+        self.name, self.device = learner.name, learner.device
+
+    def explorer(self) -> Policy:
+        return self.learner.explorer()
+
+    def evaluator(self) -> Policy:
+        return self.learner.evaluator()
+
+    def add_episodes(self, episodes: list[dict]) -> None:
+        """New episodes start with the largest error seen: novel counts as uncertain."""
+        self.replay.online.add(episodes, np.full(len(episodes), self.replay.largest_error()))
+
+    def train(self, rng: np.random.Generator, new_transitions: int, spent: float) -> dict[str, float]:
+        return self.learner.train_iteration(self.replay, rng)
+
+    def checkpoint_state(self) -> dict:
+        return {"learner": self.learner.training_state(), "replay": _compact_replay(self.replay.state_dict())}
+
+    def restore(self, state: dict, sim: SimConfig, path: Path, with_memory: bool) -> None:
+        self.learner.load_training_state(state["learner"])
+        if with_memory:
+            self.replay.load_state_dict(_expand_replay(state["replay"], sim, path))
+
+
 def finetune(
     learner: Learner,
     replay: HybridReplay,
@@ -287,83 +295,27 @@ def finetune(
     stop_after: int | None = None,
     progress: bool = True,
 ) -> OnlineRun:
-    """Algorithm 1's online loop until ``cfg.transitions`` online transitions are consumed.
-
-    ``validation``: scenarios of the learning curve, measured before the first iteration,
-    every ``eval_every`` iterations and at the end; None skips it.
-    ``checkpoint``: a file that holds the loop's whole state (learner with its optimisers,
-    D_o as seeds and actions, replayed when an unfinished run resumes, every priority error, counters, random
-    states, curves), written every
-    ``checkpoint_every`` iterations and at the end; a run that finds it goes on from there,
-    and one that finds a finished run returns it without training. It is refused, naming
-    the keys, if it comes from another config or from other starting weights.
-    ``stop_after``: end after that many iterations in total, as an interruption would.
-    """
+    """Algorithm 1's online loop (``online_loop.run_online``) until ``cfg.transitions`` online transitions are
+    consumed, D_o in ``replay``'s online buffer. A ``checkpoint`` holds the learner with its optimisers, D_o as
+    seeds and actions, every priority error, counters, random states and curves; it is refused, naming the keys,
+    if it comes from another config or from other starting weights."""
     identity = resume_identity(
         cfg,
         method=learner.name,
         start=weights_fingerprint(learner.state_dict()),
         n_offline_episodes=0 if replay.offline is None else replay.offline.n_episodes,
     )
-    resume = Checkpointer(checkpoint, identity, "online")
-    history = {"iteration": [], "transitions": [], "episode_return": [], "validation": validation_curve("iteration")}
-    rng = np.random.default_rng(cfg.seed)
-    loop = {"online": 0, "iteration": 0, "next_scenario": cfg.first_scenario, "seconds": 0.0}
-    with seeded(cfg.seed, learner.device):  # dropout's draws, scoped as in offline pre-training
-        state = resume.load(rng)
-        if state is not None:
-            learner.load_training_state(state["learner"])
-            history, loop = with_validation_curve(state["history"], "iteration"), state["loop"]
-            if loop["online"] < cfg.transitions:  # only training reads D_o: a finished run is tested without it
-                replay.load_state_dict(_expand_replay(state["replay"], sim, resume.path))
-        elif validation is not None:
-            record_validation(history["validation"], learner.evaluator(), sim, validation, 0, 0)
-        clock = TrainClock(loop["seconds"])
-
-        bar = tqdm(
-            total=cfg.transitions,
-            initial=min(loop["online"], cfg.transitions),
-            desc=f"online {learner.name}",
-            disable=not progress,
-            leave=False,
-        )
-        while loop["online"] < cfg.transitions and (stop_after is None or loop["iteration"] < stop_after):
-            with clock.running():
-                seeds = scenarios.scenario_seed("train", loop["next_scenario"] + np.arange(cfg.episodes_per_iteration))
-                loop["next_scenario"] += cfg.episodes_per_iteration
-                episodes = rollout(
-                    learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False
-                )
-                steps = sum(len(ep["actions"]) for ep in episodes)
-                replay.online.add(episodes, np.full(len(episodes), replay.largest_error()))
-                losses = learner.train_iteration(replay, rng)
-                loop["online"] += steps
-                loop["iteration"] += 1
-                iteration, online = loop["iteration"], loop["online"]
-                bar.update(steps)
-                history["iteration"].append(iteration)
-                history["transitions"].append(online)
-                history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
-                for key, value in losses.items():
-                    history.setdefault(key, []).append(value)
-                finished = online >= cfg.transitions
-                if validation is not None and (iteration % cfg.eval_every == 0 or finished):
-                    summary = record_validation(
-                        history["validation"], learner.evaluator(), sim, validation, iteration, online
-                    )
-                    bar.set_postfix(val_success=summary["success_rate"])
-            loop["seconds"] = clock.seconds
-            if iteration % cfg.checkpoint_every == 0 or finished or iteration == stop_after:
-                resume.save(
-                    rng,
-                    learner=learner.training_state(),
-                    replay=_compact_replay(replay.state_dict()),
-                    history=history,
-                    loop=loop,
-                    config=dataclasses.asdict(cfg),
-                )
-        bar.close()
-    return OnlineRun(learner, loop["online"], loop["seconds"], history)
+    return run_online(
+        _ReplayPhase(learner, replay),
+        sim,
+        cfg,
+        identity=identity,
+        kind="online",
+        validation=validation,
+        checkpoint=checkpoint,
+        stop_after=stop_after,
+        progress=progress,
+    )
 
 
 def finetune_otofrl(

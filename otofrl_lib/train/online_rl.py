@@ -8,39 +8,23 @@ share from each (RLPD's symmetric sampling). The learner's ``online_progress`` h
 spent before each iteration's updates (TD3+BC's decaying cloning term). The updates run at ``cfg.precision``;
 collection and validation stay fp32.
 
-The learning curve gets a point before the first iteration (the start), every ``eval_every`` iterations and at
-the end. Given a ``checkpoint`` file, the whole state (learner, D_o as scenario seeds and actions, replayed and
-checked by digest on resume, counters, random states, history) is written every ``checkpoint_every``
-iterations and at the end, and a run that finds it goes on from there, bit for bit.
+The loop itself (learning curve, checkpoint and bit-for-bit resume, D_o kept as scenario seeds and actions)
+is ``online_loop``'s, shared with OTOFRL's online phase.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from otofrl_lib.config import EvalConfig, OnlineRLConfig, SimConfig
 from otofrl_lib.data.transitions import TRANSITION_KEYS, flat_transitions
 from otofrl_lib.policies.base import Policy
-from otofrl_lib.rollout import rollout
-from otofrl_lib.sim import scenarios
-from otofrl_lib.train.common import (
-    Checkpointer,
-    TrainClock,
-    autocast,
-    compact_episodes,
-    expand_episodes,
-    record_validation,
-    seeded,
-    to_tensors,
-    validation_curve,
-)
+from otofrl_lib.train.common import autocast, compact_episodes, expand_episodes, to_tensors
+from otofrl_lib.train.online_loop import OnlineRun, run_online
 
 
 class OnlineLearner(Protocol):
@@ -106,14 +90,44 @@ def draw_batch(
     return batch
 
 
-@dataclass
-class OnlineRLRun:
-    """What ``finetune`` returns."""
+class _TransitionsPhase:
+    """An ``OnlineLearner``, D_p and D_o as the online loop's phase (``online_loop.OnlinePhase``)."""
 
-    learner: OnlineLearner
-    online_transitions: int
-    seconds: float
-    history: dict
+    def __init__(self, learner: OnlineLearner, offline: dict[str, np.ndarray] | None, batch_size: int, precision: str):
+        self.learner, self.offline, self.batch_size, self.precision = learner, offline, batch_size, precision
+        self.name, self.device = learner.name, learner.device
+        self.online = OnlineTransitions()
+
+    def explorer(self) -> Policy:
+        return self.learner.explorer()
+
+    def evaluator(self) -> Policy:
+        return self.learner.policy()
+
+    def add_episodes(self, episodes: list[dict]) -> None:
+        self.online.add(episodes)
+
+    def train(self, rng: np.random.Generator, new_transitions: int, spent: float) -> dict[str, float]:
+        """``updates_per_transition`` updates per new transition, each on a batch of D_p and D_o."""
+        learner = self.learner
+        learner.online_progress(spent)
+        losses: dict[str, list[float]] = {}
+        for _ in range(learner.updates_per_transition * new_transitions):
+            batch = draw_batch(rng, self.offline, self.online, self.batch_size, learner.offline_fraction)
+            batch = to_tensors(batch, learner.device)
+            with autocast(learner.device, self.precision, "online_rl.precision"):
+                step = learner.update(batch)
+            for key, value in step.items():
+                losses.setdefault(key, []).append(value)
+        return {key: float(np.mean(values)) for key, values in losses.items()}
+
+    def checkpoint_state(self) -> dict:
+        return {"learner": self.learner.state_dict(), "online": compact_episodes(self.online.episodes)}
+
+    def restore(self, state: dict, sim: SimConfig, path: Path, with_memory: bool) -> None:
+        self.learner.load_state_dict(state["learner"])
+        if with_memory:
+            self.online.add(expand_episodes(state["online"], sim, path))
 
 
 def finetune(
@@ -128,78 +142,18 @@ def finetune(
     checkpoint: str | Path | None = None,
     stop_after: int | None = None,
     progress: bool = True,
-) -> OnlineRLRun:
-    """The online phase until ``cfg.transitions`` online transitions are consumed (module docstring).
-
-    ``offline``: D_p as ``data.transitions.flat_transitions`` gives it, or None (SAC from scratch). ``identity``:
-    what a checkpoint must match to be resumed (the method's configs, its start). ``stop_after``: end after that
-    many iterations in total, as an interruption would."""
-    resume = Checkpointer(checkpoint, identity, "online RL")
-    history = {"iteration": [], "transitions": [], "episode_return": [], "validation": validation_curve("iteration")}
-    rng = np.random.default_rng(cfg.seed)
-    loop = {"online": 0, "iteration": 0, "updates": 0, "next_scenario": cfg.first_scenario, "seconds": 0.0}
-    online = OnlineTransitions()
-    with seeded(cfg.seed, learner.device):
-        state = resume.load(rng)
-        if state is not None:
-            learner.load_state_dict(state["learner"])
-            history, loop = state["history"], state["loop"]
-            if loop["online"] < cfg.transitions:  # only training reads D_o: a finished run is tested without it
-                online.add(expand_episodes(state["online"], sim, resume.path))
-        elif validation is not None:
-            record_validation(history["validation"], learner.policy(), sim, validation, 0, 0)
-        clock = TrainClock(loop["seconds"])
-        bar = tqdm(
-            total=cfg.transitions,
-            initial=min(loop["online"], cfg.transitions),
-            desc=f"online {learner.name}",
-            disable=not progress,
-            leave=False,
-        )
-        while loop["online"] < cfg.transitions and (stop_after is None or loop["iteration"] < stop_after):
-            with clock.running():
-                seeds = scenarios.scenario_seed("train", loop["next_scenario"] + np.arange(cfg.episodes_per_iteration))
-                loop["next_scenario"] += cfg.episodes_per_iteration
-                episodes = rollout(
-                    learner.explorer(), seeds, sim, batch_size=cfg.episodes_per_iteration, progress=False
-                )
-                online.add(episodes)
-                steps = sum(len(ep["actions"]) for ep in episodes)
-                learner.online_progress(loop["online"] / cfg.transitions)
-                losses: dict[str, list[float]] = {}
-                for _ in range(learner.updates_per_transition * steps):
-                    batch = to_tensors(
-                        draw_batch(rng, offline, online, batch_size, learner.offline_fraction), learner.device
-                    )
-                    with autocast(learner.device, cfg.precision, "online_rl.precision"):
-                        step = learner.update(batch)
-                    for key, value in step.items():
-                        losses.setdefault(key, []).append(value)
-                loop["online"] += steps
-                loop["iteration"] += 1
-                loop["updates"] += learner.updates_per_transition * steps
-                iteration, done = loop["iteration"], loop["online"]
-                bar.update(steps)
-                history["iteration"].append(iteration)
-                history["transitions"].append(done)
-                history["episode_return"].append(float(np.mean([ep["rewards"].sum() for ep in episodes])))
-                for key, values in losses.items():
-                    history.setdefault(key, []).append(float(np.mean(values)))
-                finished = done >= cfg.transitions
-                if validation is not None and (iteration % cfg.eval_every == 0 or finished):
-                    summary = record_validation(
-                        history["validation"], learner.policy(), sim, validation, iteration, done
-                    )
-                    bar.set_postfix(val_success=summary["success_rate"])
-            loop["seconds"] = clock.seconds
-            if iteration % cfg.checkpoint_every == 0 or finished or iteration == stop_after:
-                resume.save(
-                    rng,
-                    learner=learner.state_dict(),
-                    online=compact_episodes(online.episodes),
-                    history=history,
-                    loop=loop,
-                    config=dataclasses.asdict(cfg),
-                )
-        bar.close()
-    return OnlineRLRun(learner, loop["online"], loop["seconds"], history)
+) -> OnlineRun:
+    """The online phase (module docstring) in ``online_loop.run_online`` until ``cfg.transitions`` online
+    transitions are consumed. ``offline``: D_p as ``data.transitions.flat_transitions`` gives it, or None (SAC
+    from scratch). ``identity``: what a checkpoint must match to be resumed (the method's configs, its start)."""
+    return run_online(
+        _TransitionsPhase(learner, offline, batch_size, cfg.precision),
+        sim,
+        cfg,
+        identity=identity,
+        kind="online RL",
+        validation=validation,
+        checkpoint=checkpoint,
+        stop_after=stop_after,
+        progress=progress,
+    )
