@@ -501,11 +501,15 @@ def test_the_readme_status_quotes_the_offline_to_online_runs():
     cells = table["cells"]["orca"]
     td3, kept, iql, rlpd = cells["TD3+BC"], cells["TD3+BC kept"], cells["IQL"], cells["RLPD"]
     status = " ".join(_status((ROOT / "README.md").read_text()).split())
-    seeds = {1: "1 seed so far"}.get(len(rlpd["seeds"]), f"{len(rlpd['seeds'])} seeds")
+    mixed, expert = table["cells"]["orca-mixed"]["RLPD"], table["cells"]["sarl-expert"]["RLPD"]
+    scratch = table["cells"]["orca"]["SAC"]
     gainer = table["cells"]["sarl-expert"]["IQL"]
     quoted = [
         f"RLPD, SAC with the dataset in half of every batch, goes from {100 * rlpd['start'][0]:.1f} % to "
-        f"{100 * rlpd['end'][0]:.1f} % of the test scenarios in 5·10⁴ online transitions ({seeds})",
+        f"{100 * rlpd['end'][0]:.1f} % of the test scenarios in 5·10⁴ online transitions ({_seeds(rlpd)})",
+        f"from `orca-mixed` to {100 * mixed['end'][0]:.1f} % ({_seeds(mixed)}) and from `sarl-expert` to "
+        f"{100 * expert['end'][0]:.1f} % ({_seeds(expert)}); SAC without the dataset stays at "
+        f"{100 * scratch['end'][0]:.1f} % ({_seeds(scratch)})",
         f"TD3+BC's validation-selected starts succeed in {100 * td3['start'][0]:.1f} % over {len(td3['seeds'])} seeds",
         f"takes them to {100 * td3['end'][0]:.1f} %",
         f"TD3+BC with its cloning kept to {100 * kept['end'][0]:.1f} %",
@@ -526,3 +530,10 @@ def test_the_readme_status_quotes_the_offline_to_online_runs():
                 assert gain[0] <= 0, f"'Only IQL from `sarl-expert` gains', but {method} from {dataset} gains too"
     behaviour = json.loads((ROOT / "data" / "metrics" / "benchmark.json").read_text())["datasets"]["orca"]["behaviour"]
     assert rlpd["end"][0] > behaviour["success_rate"], "'above the dataset's own ORCA robot'"
+    assert all(run["start"][0] == 0.0 for run in (rlpd, mixed, expert)), "RLPD starts from an untrained actor: 0 %"
+    assert scratch["end"][2] < 0.01, "'SAC without the dataset stays at' 0: its interval's upper end below 1 %"
+
+
+def _seeds(cell: dict) -> str:
+    """'1 seed so far' or 'n seeds': how the status counts a cell's recorded training seeds."""
+    return {1: "1 seed so far"}.get(len(cell["seeds"]), f"{len(cell['seeds'])} seeds")
