@@ -101,7 +101,8 @@ def test_train_benchmark_times_both_implementations(capsys, tmp_path):
     assert result["precision"] == ("bf16" if cpu_multiplies_bf16() else "fp32")
     assert result["bf16_native"] == cpu_multiplies_bf16()  # why bf16 may be the slower arithmetic here
     assert result["dt_speedup"] == result["speedups"][f"dt_{result['precision']}"]
-    assert result["rtgp_speedup"] == result["speedups"]["rtgp_bf16"]
+    assert result["rtgp_speedup"] == result["speedups"][f"rtgp_{result['precision']}"]
+    assert result["rtgp_last_step_speedup"] == result["speedups"][f"rtgp_last_step_{result['precision']}"]
     seconds = result["online_iteration_seconds"]
     assert seconds["reference"] > 0 and seconds["fast"] > 0 and result["online_iterations"] == 1
     assert result["online_iteration_speedup"] == seconds["reference"] / seconds["fast"]
